@@ -1,0 +1,13 @@
+//! vicalib-shared: the models both estimators use.
+//!
+//! Conventions (MODEL.md): frames {G} (gravity-aligned, z up), {I} (IMU), {C} (aiding sensor);
+//! `R_IG = Exp(-dtheta) R_IG_hat`; time offset `t_d = t_C - t_I`; error-state order in [`state::index`].
+
+pub mod dataset;
+pub mod geometry;
+pub mod imu;
+pub mod observability;
+pub mod sensors;
+pub mod sim;
+pub mod state;
+pub mod trajectory;

@@ -1,0 +1,1 @@
+//! Observability matrix, its numerical nullspace and per-block identifiability.

@@ -1,0 +1,1 @@
+//! Simulator of IMU, feature and global-pose measurements along a trajectory.
