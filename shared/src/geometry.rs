@@ -34,7 +34,11 @@ pub fn skew(v: &Vec3) -> Mat3 {
 
 /// The vector of a skew-symmetric matrix: `vee(skew(v)) = v` (uses the antisymmetric part).
 pub fn vee(m: &Mat3) -> Vec3 {
-    0.5 * Vec3::new(m[(2, 1)] - m[(1, 2)], m[(0, 2)] - m[(2, 0)], m[(1, 0)] - m[(0, 1)])
+    0.5 * Vec3::new(
+        m[(2, 1)] - m[(1, 2)],
+        m[(0, 2)] - m[(2, 0)],
+        m[(1, 0)] - m[(0, 1)],
+    )
 }
 
 /// `Exp(phi)`: the rotation by angle `|phi|` about `phi / |phi|` (Rodrigues' formula).
@@ -49,7 +53,11 @@ pub fn exp_so3(phi: &Vec3) -> Rot3 {
 /// half the digits there).
 pub fn log_so3(r: &Rot3) -> Vec3 {
     let q = UnitQuaternion::from_rotation_matrix(r);
-    let (w, v) = if q.w < 0.0 { (-q.w, -q.imag()) } else { (q.w, q.imag()) };
+    let (w, v) = if q.w < 0.0 {
+        (-q.w, -q.imag())
+    } else {
+        (q.w, q.imag())
+    };
     let n = v.norm();
     if n < 1e-8 {
         // atan2(n, w) / n = (1 - n^2 / (3 w^2)) / w to O(n^4).
@@ -198,7 +206,8 @@ mod tests {
         let n = (q.iter().map(|x| x * x).sum::<f64>()).sqrt();
         let qv = Vec3::new(q[0], q[1], q[2]) / n;
         let w = q[3] / n;
-        let m = (2.0 * w * w - 1.0) * Mat3::identity() - 2.0 * w * skew(&qv) + 2.0 * qv * qv.transpose();
+        let m = (2.0 * w * w - 1.0) * Mat3::identity() - 2.0 * w * skew(&qv)
+            + 2.0 * qv * qv.transpose();
         assert_relative_eq!(*r.matrix(), m, epsilon = 1e-12);
     }
 
@@ -263,7 +272,9 @@ mod tests {
         assert!((left_jacobian_inv(&below) - left_jacobian_inv(&above)).norm() < 1e-12);
         for &a in &[0.0, 1e-9, 1e-6, 0.999e-2, 1.001e-2] {
             let phi = dir * a;
-            assert!((right_jacobian(&phi) * right_jacobian_inv(&phi) - Mat3::identity()).norm() < 1e-14);
+            assert!(
+                (right_jacobian(&phi) * right_jacobian_inv(&phi) - Mat3::identity()).norm() < 1e-14
+            );
         }
     }
 }

@@ -3,7 +3,9 @@
 //! Conventions (MODEL.md): frames {G} (gravity-aligned, z up), {I} (IMU), {C} (aiding sensor);
 //! `R_IG = Exp(-dtheta) R_IG_hat`; time offset `t_d = t_C - t_I`; error-state order in [`state::index`].
 
+pub mod atomic;
 pub mod dataset;
+pub mod estimate;
 pub mod geometry;
 pub mod imu;
 pub mod observability;

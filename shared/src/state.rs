@@ -53,7 +53,13 @@ pub struct ImuState {
 impl ImuState {
     /// A state at rest at the origin with zero biases and the given orientation.
     pub fn at_rest(r_ig: Rot3, p_gi: Vec3) -> Self {
-        Self { r_ig, b_g: Vec3::zeros(), v_gi: Vec3::zeros(), b_a: Vec3::zeros(), p_gi }
+        Self {
+            r_ig,
+            b_g: Vec3::zeros(),
+            v_gi: Vec3::zeros(),
+            b_a: Vec3::zeros(),
+            p_gi,
+        }
     }
 
     /// Applies a 15-vector error in the order `[theta, b_g, v, b_a, p]` with the MODEL.md convention.

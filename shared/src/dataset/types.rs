@@ -67,6 +67,11 @@ impl MeasurementKind {
             Self::RangeBearing => 3,
         }
     }
+
+    /// Whether a range is measured (`range` and `range-bearing`): the observations then carry one.
+    pub fn measures_range(self) -> bool {
+        matches!(self, Self::Range | Self::RangeBearing)
+    }
 }
 
 /// The `[camera]` table of `sensor.toml`.

@@ -1,0 +1,104 @@
+//! The estimator output directory of INTERFACE.md: `trajectory_tum.txt`, `calibration.csv`,
+//! `summary.json`, each written atomically.
+
+use super::{Evaluation, RunHistory};
+use crate::atomic::write_atomic;
+use crate::dataset::seconds_to_ns;
+use crate::geometry::hamilton_xyzw;
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// `summary.json`: the run's identity, settings, wall time and, with ground truth, its evaluation
+/// (the per-sample errors are left out: they are in the run history).
+#[derive(Serialize)]
+struct Summary<'a> {
+    estimator: &'a str,
+    settings: &'a serde_json::Value,
+    wall_time_s: f64,
+    updates: usize,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    final_calibration_error: Option<&'a super::FinalCalibrationError>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    initial_calibration_error: Option<&'a super::FinalCalibrationError>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    position_rmse_m: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    orientation_rmse_deg: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    nees: Option<&'a super::metrics::MeanNees>,
+}
+
+/// The TUM trajectory (`t p_x p_y p_z q_x q_y q_z q_w`, IMU-to-global quaternion) of the estimates.
+pub fn trajectory_tum(run: &RunHistory) -> String {
+    let mut s = String::from("# t p_x p_y p_z q_x q_y q_z q_w\n");
+    for e in &run.samples {
+        let q = hamilton_xyzw(&e.imu.r_ig.inverse());
+        let p = e.imu.p_gi;
+        let _ = writeln!(
+            s,
+            "{} {} {} {} {} {} {} {}",
+            e.t, p.x, p.y, p.z, q[0], q[1], q[2], q[3]
+        );
+    }
+    s
+}
+
+/// `calibration.csv`: the estimate and 1-sigma of `R_CI`, `p_CI`, `t_d` after each update.
+/// Fails when a stamp is not finite (it cannot be written as integer nanoseconds).
+pub fn calibration_csv(run: &RunHistory) -> std::io::Result<String> {
+    let mut s = String::from(
+        "timestamp_ns,q_x,q_y,q_z,q_w,p_x,p_y,p_z,t_d,sigma_theta_x,sigma_theta_y,sigma_theta_z,sigma_p_x,sigma_p_y,sigma_p_z,sigma_t_d\n",
+    );
+    for e in &run.samples {
+        let q = hamilton_xyzw(&e.calibration.r_ci);
+        let p = e.calibration.p_ci;
+        let sd = e.calibration_sigma();
+        let ns = seconds_to_ns(e.stamp).ok_or_else(|| {
+            std::io::Error::new(
+                std::io::ErrorKind::InvalidData,
+                format!("estimate stamp {} is not a finite time", e.stamp),
+            )
+        })?;
+        let _ = write!(
+            s,
+            "{},{},{},{},{},{},{},{},{}",
+            ns, q[0], q[1], q[2], q[3], p.x, p.y, p.z, e.calibration.t_d
+        );
+        for v in sd.iter() {
+            let _ = write!(s, ",{v}");
+        }
+        s.push('\n');
+    }
+    Ok(s)
+}
+
+/// Writes the output directory of one run (creating it); `evaluation` when ground truth exists.
+pub fn write_run_output(
+    dir: &Path,
+    run: &RunHistory,
+    evaluation: Option<&Evaluation>,
+) -> std::io::Result<()> {
+    std::fs::create_dir_all(dir)?;
+    write_atomic(
+        &dir.join("trajectory_tum.txt"),
+        trajectory_tum(run).as_bytes(),
+    )?;
+    write_atomic(
+        &dir.join("calibration.csv"),
+        calibration_csv(run)?.as_bytes(),
+    )?;
+    let summary = Summary {
+        estimator: &run.estimator,
+        settings: &run.settings,
+        wall_time_s: run.wall_time_s,
+        updates: run.samples.len(),
+        final_calibration_error: evaluation.map(|e| &e.final_calibration_error),
+        initial_calibration_error: evaluation.map(|e| &e.initial_calibration_error),
+        position_rmse_m: evaluation.map(|e| e.position_rmse_m),
+        orientation_rmse_deg: evaluation.map(|e| e.orientation_rmse_deg),
+        nees: evaluation.map(|e| &e.mean_nees),
+    };
+    let json = serde_json::to_string_pretty(&summary).map_err(std::io::Error::other)?;
+    write_atomic(&dir.join("summary.json"), json.as_bytes())
+}

@@ -1,0 +1,37 @@
+//! Argument parsing and dispatch of the subcommands.
+
+use clap::{Parser, Subcommand};
+
+/// Errors of the command line: a one-line cause, printed by `main`.
+pub type CliResult = Result<(), String>;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "vicalib",
+    version,
+    about = "Online spatial and temporal calibration of aided INS, and the motions under which it fails"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// The main job: the built-in default study, printed as a table, with files under ./vicalib-out/.
+    Compare {
+        /// Output directory.
+        #[arg(long, default_value = "vicalib-out")]
+        out: std::path::PathBuf,
+    },
+}
+
+/// Runs one parsed command line.
+pub fn run(cli: Cli) -> CliResult {
+    match cli.command {
+        Command::Compare { out } => {
+            let _ = out;
+            Err("compare: not built yet".into())
+        }
+    }
+}
