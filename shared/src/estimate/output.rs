@@ -102,3 +102,76 @@ pub fn write_run_output(
     let json = serde_json::to_string_pretty(&summary).map_err(std::io::Error::other)?;
     write_atomic(&dir.join("summary.json"), json.as_bytes())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::estimate::{CalibrationCovariance, EstimateSample, PoseCovariance};
+    use crate::geometry::{exp_so3, Vec3};
+    use crate::state::{Calibration, ImuState};
+
+    fn run() -> RunHistory {
+        let calibration = Calibration {
+            r_ci: exp_so3(&Vec3::new(0.0, 0.0, 0.1)),
+            p_ci: Vec3::new(0.01, 0.02, 0.03),
+            t_d: 0.04,
+        };
+        let sample = EstimateSample {
+            stamp: 1.5,
+            t: 1.46,
+            imu: ImuState::at_rest(exp_so3(&Vec3::new(0.2, 0.0, 0.0)), Vec3::new(1.0, 2.0, 3.0)),
+            pose_covariance: PoseCovariance::identity(),
+            calibration,
+            calibration_covariance: CalibrationCovariance::identity() * 4.0,
+        };
+        RunHistory {
+            estimator: "msckf".into(),
+            settings: serde_json::json!({"window": 11}),
+            samples: vec![sample],
+            wall_time_s: 0.5,
+        }
+    }
+
+    #[test]
+    fn writes_the_three_files_of_interface_md() {
+        let dir = tempfile::tempdir().unwrap();
+        write_run_output(dir.path(), &run(), None).unwrap();
+        let cal = std::fs::read_to_string(dir.path().join("calibration.csv")).unwrap();
+        let row: Vec<f64> = cal
+            .lines()
+            .nth(1)
+            .unwrap()
+            .split(',')
+            .map(|x| x.parse().unwrap())
+            .collect();
+        assert_eq!(row.len(), 16);
+        assert_eq!(row[0], 1.5e9);
+        assert_eq!(&row[5..9], &[0.01, 0.02, 0.03, 0.04]);
+        assert!(row[9..].iter().all(|&s| s == 2.0));
+        let tum = std::fs::read_to_string(dir.path().join("trajectory_tum.txt")).unwrap();
+        let line: Vec<f64> = tum
+            .lines()
+            .nth(1)
+            .unwrap()
+            .split(' ')
+            .map(|x| x.parse().unwrap())
+            .collect();
+        assert_eq!(&line[..4], &[1.46, 1.0, 2.0, 3.0]);
+        // The TUM quaternion is of the IMU-to-global rotation: R_GI = Exp(0.2 x)^T, so q_x < 0.
+        assert!((line[4] + (0.1f64).sin()).abs() < 1e-12);
+        let summary: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.path().join("summary.json")).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(summary["estimator"], "msckf");
+        assert_eq!(summary["updates"], 1);
+        assert!(summary.get("final_calibration_error").is_none());
+    }
+
+    #[test]
+    fn a_non_finite_stamp_is_an_error_not_a_silent_zero() {
+        let mut r = run();
+        r.samples[0].stamp = f64::NAN;
+        assert!(calibration_csv(&r).is_err());
+    }
+}
