@@ -1,5 +1,6 @@
 use crate::geometry::{Rot3, Vec3};
 use crate::imu::{ImuNoise, ImuSample};
+pub use crate::sensors::MeasurementKind;
 use crate::sensors::PinholeRadtan;
 use crate::state::{Calibration, ImuState};
 use nalgebra::Vector2;
@@ -46,32 +47,6 @@ pub struct GroundTruth {
 pub struct Landmark {
     pub id: u64,
     pub p_gf: Vec3,
-}
-
-/// What is measured of each feature: INTERFACE.md's `--measurement bearing|range|range-bearing`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum MeasurementKind {
-    #[default]
-    Bearing,
-    Range,
-    RangeBearing,
-}
-
-impl MeasurementKind {
-    /// Rows per feature measurement: 2 (pixel), 1 (range) or 3 (range then pixel).
-    pub fn dim(self) -> usize {
-        match self {
-            Self::Bearing => 2,
-            Self::Range => 1,
-            Self::RangeBearing => 3,
-        }
-    }
-
-    /// Whether a range is measured (`range` and `range-bearing`): the observations then carry one.
-    pub fn measures_range(self) -> bool {
-        matches!(self, Self::Range | Self::RangeBearing)
-    }
 }
 
 /// The `[camera]` table of `sensor.toml`.

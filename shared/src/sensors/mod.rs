@@ -1,5 +1,25 @@
-//! Aiding-sensor models: camera, range/bearing, the time-shifted feature measurement, global pose.
+//! Aiding-sensor models: camera, range/bearing, the time-shifted feature measurement, anchored inverse
+//! depth, global pose. Each model is one allocation-free function that both estimators call.
 
 pub mod camera;
+pub mod feature;
+pub mod global_pose;
+pub mod inverse_depth;
+pub mod observation;
+pub mod pose;
 
-pub use camera::PinholeRadtan;
+#[cfg(test)]
+mod test_support;
+
+pub use camera::{PinholeRadtan, UndistortError};
+pub use feature::{
+    feature_in_sensor, feature_measurement, FeatureJacobians, FeatureMeasurement,
+    PoseAtMeasurement, SensorPoint,
+};
+pub use global_pose::{global_pose_residual, GlobalPoseResidual};
+pub use inverse_depth::{
+    anchor_camera, global_from_inverse_depth, inverse_depth_from_global, inverse_depth_measurement,
+    AnchoredPoint, InverseDepthMeasurement,
+};
+pub use observation::{observe, MeasurementKind, Observation};
+pub use pose::ImuPose;
