@@ -1,5 +1,29 @@
 //! Continuous-time trajectories of the IMU: the eight motion primitives of INTERFACE.md and TUM files
-//! made continuous by a cumulative cubic B-spline. Every quantity is analytic in time.
+//! made continuous by a cumulative cubic B-spline. Every quantity is analytic in time (no finite
+//! differences inside), with `R_GI(t + h) ~= R_GI(t) Exp(w_I h)`.
+//!
+//! - [`build_motion`] (`motions.rs`): [`Motion`] and [`MotionConfig`] to an [`AnalyticTrajectory`],
+//!   a position profile (`signal.rs`) and a chain of rotations about fixed axes (`analytic.rs`).
+//! - [`read_tum`] / [`load_tum_trajectory`] (`tum.rs`): validated TUM files, fitted by a
+//!   [`SplineTrajectory`] (`bspline.rs`).
+//! - `rotation.rs`: the rates of products of exponentials, shared by both.
+
+mod analytic;
+mod bspline;
+mod motions;
+mod rotation;
+mod signal;
+#[cfg(test)]
+mod testing;
+mod tum;
+
+pub use analytic::AnalyticTrajectory;
+pub use bspline::{SplineError, SplineTrajectory};
+pub use motions::{build_motion, Motion, MotionConfig, MotionConfigError, UnknownMotion};
+pub use tum::{
+    load_tum_trajectory, parse_tum, read_tum, PoseSample, TrajectoryLoadError, TumError,
+    TumProblem, QUATERNION_NORM_TOLERANCE,
+};
 
 use crate::geometry::{Rot3, Vec3};
 
