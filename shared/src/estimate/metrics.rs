@@ -38,6 +38,10 @@ pub struct Nees {
     pub position: Option<f64>,
     /// Extrinsics `[theta_c, p_CI]`, 6 dof.
     pub extrinsics: Option<f64>,
+    /// Extrinsic rotation alone, 3 dof.
+    pub calib_rotation: Option<f64>,
+    /// Extrinsic translation alone, 3 dof.
+    pub calib_translation: Option<f64>,
     /// Time offset, 1 dof.
     pub time_offset: Option<f64>,
 }
@@ -75,6 +79,8 @@ pub struct MeanNees {
     pub orientation: Option<f64>,
     pub position: Option<f64>,
     pub extrinsics: Option<f64>,
+    pub calib_rotation: Option<f64>,
+    pub calib_translation: Option<f64>,
     pub time_offset: Option<f64>,
 }
 
@@ -143,6 +149,8 @@ fn sample_error(s: &EstimateSample, truth: &GroundTruth, calib: &Calibration) ->
         orientation: nees(&orientation, pc.fixed_view::<3, 3>(0, 0).into_owned()),
         position: nees(&position, pc.fixed_view::<3, 3>(3, 3).into_owned()),
         extrinsics: nees(&ext, cc.fixed_view::<6, 6>(0, 0).into_owned()),
+        calib_rotation: nees(&calib_rotation, cc.fixed_view::<3, 3>(0, 0).into_owned()),
+        calib_translation: nees(&calib_translation, cc.fixed_view::<3, 3>(3, 3).into_owned()),
         time_offset: nees(
             &SVector::<f64, 1>::new(time_offset),
             cc.fixed_view::<1, 1>(6, 6).into_owned(),
@@ -202,6 +210,8 @@ pub fn evaluate(
         orientation: mean(samples.iter().map(|e| e.nees.orientation)),
         position: mean(samples.iter().map(|e| e.nees.position)),
         extrinsics: mean(samples.iter().map(|e| e.nees.extrinsics)),
+        calib_rotation: mean(samples.iter().map(|e| e.nees.calib_rotation)),
+        calib_translation: mean(samples.iter().map(|e| e.nees.calib_translation)),
         time_offset: mean(samples.iter().map(|e| e.nees.time_offset)),
     };
     Some(Evaluation {

@@ -33,7 +33,7 @@ use super::signal::{AngleProfile, Nods, Signal, Wave};
 use crate::geometry::{Rot3, Vec3};
 
 /// A motion primitive; the names are the command line's `--motion` values.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Motion {
     /// General 3D translation and 3-axis rotation with varying rates.

@@ -1,0 +1,173 @@
+//! Monte-Carlo aggregation: per (motion, sensing, estimator) and calibration block, the final error
+//! over seeds, convergence, average NEES, and the RMSE over time.
+
+use crate::job::Job;
+use crate::result::{JobResult, RunMetrics, Series};
+use crate::scenario::{EstimatorKind, Sensing};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use vicalib_shared::trajectory::Motion;
+
+/// A block counts as converged when its mean final error is at most this fraction of its mean
+/// initial error. Chosen before any run: with the paper's Table II initial errors (2.8 deg, 69 mm,
+/// 20 ms) an observable block ends one to two orders of magnitude lower within 20-40 s, while an
+/// unobservable direction keeps its initial error, which dominates the block's error norm.
+pub const CONVERGED_FRACTION: f64 = 0.2;
+
+/// The three calibration blocks of the contrast table.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Block {
+    Rotation,
+    Translation,
+    TimeOffset,
+}
+
+impl Block {
+    pub const ALL: [Block; 3] = [Block::Rotation, Block::Translation, Block::TimeOffset];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Rotation => "rotation",
+            Self::Translation => "translation",
+            Self::TimeOffset => "time_offset",
+        }
+    }
+
+    /// Unit of the errors: deg, m, s.
+    pub fn unit(self) -> &'static str {
+        match self {
+            Self::Rotation => "deg",
+            Self::Translation => "m",
+            Self::TimeOffset => "s",
+        }
+    }
+
+    /// Position of the block in an `[rotation, translation, time_offset]` triple.
+    pub fn position(self) -> usize {
+        self as usize
+    }
+
+    fn final_error(self, m: &RunMetrics) -> f64 {
+        error_of(self, &m.final_error)
+    }
+
+    fn initial_error(self, m: &RunMetrics) -> f64 {
+        error_of(self, &m.initial_error)
+    }
+
+    fn nees(self, m: &RunMetrics) -> Option<f64> {
+        match self {
+            Self::Rotation => m.mean_nees.calib_rotation,
+            Self::Translation => m.mean_nees.calib_translation,
+            Self::TimeOffset => m.mean_nees.time_offset,
+        }
+    }
+}
+
+fn error_of(block: Block, e: &vicalib_shared::estimate::FinalCalibrationError) -> f64 {
+    match block {
+        Block::Rotation => e.rotation_deg,
+        Block::Translation => e.translation_norm_m,
+        Block::TimeOffset => e.time_offset_s.abs(),
+    }
+}
+
+/// One (motion, sensing, estimator) cell of a study.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+pub struct Cell {
+    pub motion: Motion,
+    pub sensing: Sensing,
+    pub estimator: EstimatorKind,
+}
+
+impl Cell {
+    pub fn of(job: &Job) -> Self {
+        Self { motion: job.motion, sensing: job.sensing, estimator: job.estimator }
+    }
+}
+
+/// One row of `contrast.json` (INTERFACE.md).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ContrastRow {
+    pub motion: Motion,
+    pub global_pose: bool,
+    pub estimator: EstimatorKind,
+    pub block: Block,
+    /// Mean over the successful seeds of the final error (deg, m or s).
+    pub final_error: f64,
+    pub initial_error: f64,
+    pub converged: bool,
+    /// From the observability analysis of this motion and sensing case.
+    pub predicted_observable: bool,
+    /// `converged == predicted_observable`.
+    pub agrees: bool,
+    /// Average over seeds of the time-averaged NEES of the block (3, 3 and 1 dof).
+    pub anees: Option<f64>,
+    /// Successful runs aggregated.
+    pub runs: usize,
+    /// Runs that failed (the estimator stopped with an error).
+    pub failed: usize,
+}
+
+fn mean(values: impl Iterator<Item = f64>) -> Option<f64> {
+    let (s, n) = values.fold((0.0, 0usize), |(s, n), v| (s + v, n + 1));
+    (n > 0).then(|| s / n as f64)
+}
+
+/// Groups job records by cell, in cell order.
+pub fn by_cell(results: &[JobResult]) -> BTreeMap<Cell, Vec<&JobResult>> {
+    let mut cells: BTreeMap<Cell, Vec<&JobResult>> = BTreeMap::new();
+    for r in results {
+        cells.entry(Cell::of(&r.job)).or_default().push(r);
+    }
+    cells
+}
+
+/// The contrast rows of a study; `predicted` gives, per (motion, global pose), whether each block
+/// `[rotation, translation, time_offset]` is observable.
+pub fn contrast(results: &[JobResult], predicted: &dyn Fn(Motion, bool) -> [bool; 3]) -> Vec<ContrastRow> {
+    let mut rows = Vec::new();
+    for (cell, records) in by_cell(results) {
+        let ok: Vec<&RunMetrics> = records.iter().filter_map(|r| r.outcome.as_ref().ok()).collect();
+        let failed = records.len() - ok.len();
+        let global = cell.sensing.global_pose();
+        let prediction = predicted(cell.motion, global);
+        for block in Block::ALL {
+            let final_error = mean(ok.iter().map(|m| block.final_error(m))).unwrap_or(f64::NAN);
+            let initial_error = mean(ok.iter().map(|m| block.initial_error(m))).unwrap_or(f64::NAN);
+            let converged = !ok.is_empty() && final_error <= CONVERGED_FRACTION * initial_error;
+            let predicted_observable = prediction[block.position()];
+            rows.push(ContrastRow {
+                motion: cell.motion,
+                global_pose: global,
+                estimator: cell.estimator,
+                block,
+                final_error,
+                initial_error,
+                converged,
+                predicted_observable,
+                agrees: converged == predicted_observable,
+                anees: mean(ok.iter().filter_map(|m| block.nees(m))),
+                runs: ok.len(),
+                failed,
+            });
+        }
+    }
+    rows
+}
+
+/// RMSE over seeds at each update index: `sqrt(mean_k e_k(t)^2)`, over the common length of the
+/// successful runs; `pick` extracts the error series from a run.
+pub fn rmse_over_time(records: &[&JobResult], pick: &dyn Fn(&Series) -> Vec<f64>) -> (Vec<f64>, Vec<f64>) {
+    let runs: Vec<&Series> = records.iter().filter_map(|r| r.outcome.as_ref().ok()).map(|m| &m.series).collect();
+    let Some(len) = runs.iter().map(|s| s.t.len()).min() else {
+        return (Vec::new(), Vec::new());
+    };
+    let picked: Vec<Vec<f64>> = runs.iter().map(|s| pick(s)).collect();
+    let t = runs[0].t[..len].to_vec();
+    let rmse = (0..len)
+        .map(|i| (picked.iter().map(|p| p[i] * p[i]).sum::<f64>() / picked.len() as f64).sqrt())
+        .collect();
+    (t, rmse)
+}
