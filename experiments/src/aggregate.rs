@@ -83,7 +83,11 @@ pub struct Cell {
 
 impl Cell {
     pub fn of(job: &Job) -> Self {
-        Self { motion: job.motion, sensing: job.sensing, estimator: job.estimator }
+        Self {
+            motion: job.motion,
+            sensing: job.sensing,
+            estimator: job.estimator,
+        }
     }
 }
 
@@ -126,10 +130,16 @@ pub fn by_cell(results: &[JobResult]) -> BTreeMap<Cell, Vec<&JobResult>> {
 
 /// The contrast rows of a study; `predicted` gives, per (motion, global pose), whether each block
 /// `[rotation, translation, time_offset]` is observable.
-pub fn contrast(results: &[JobResult], predicted: &dyn Fn(Motion, bool) -> [bool; 3]) -> Vec<ContrastRow> {
+pub fn contrast(
+    results: &[JobResult],
+    predicted: &dyn Fn(Motion, bool) -> [bool; 3],
+) -> Vec<ContrastRow> {
     let mut rows = Vec::new();
     for (cell, records) in by_cell(results) {
-        let ok: Vec<&RunMetrics> = records.iter().filter_map(|r| r.outcome.as_ref().ok()).collect();
+        let ok: Vec<&RunMetrics> = records
+            .iter()
+            .filter_map(|r| r.outcome.as_ref().ok())
+            .collect();
         let failed = records.len() - ok.len();
         let global = cell.sensing.global_pose();
         let prediction = predicted(cell.motion, global);
@@ -159,8 +169,15 @@ pub fn contrast(results: &[JobResult], predicted: &dyn Fn(Motion, bool) -> [bool
 
 /// RMSE over seeds at each update index: `sqrt(mean_k e_k(t)^2)`, over the common length of the
 /// successful runs; `pick` extracts the error series from a run.
-pub fn rmse_over_time(records: &[&JobResult], pick: &dyn Fn(&Series) -> Vec<f64>) -> (Vec<f64>, Vec<f64>) {
-    let runs: Vec<&Series> = records.iter().filter_map(|r| r.outcome.as_ref().ok()).map(|m| &m.series).collect();
+pub fn rmse_over_time(
+    records: &[&JobResult],
+    pick: &dyn Fn(&Series) -> Vec<f64>,
+) -> (Vec<f64>, Vec<f64>) {
+    let runs: Vec<&Series> = records
+        .iter()
+        .filter_map(|r| r.outcome.as_ref().ok())
+        .map(|m| &m.series)
+        .collect();
     let Some(len) = runs.iter().map(|s| s.t.len()).min() else {
         return (Vec::new(), Vec::new());
     };

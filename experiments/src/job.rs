@@ -21,7 +21,10 @@ impl Job {
             Sensing::Local => "local",
             Sensing::LocalGlobal => "global",
         };
-        format!("{}.{}.{}.s{:04}", self.motion, sensing, self.estimator, self.seed)
+        format!(
+            "{}.{}.{}.s{:04}",
+            self.motion, sensing, self.estimator, self.seed
+        )
     }
 }
 
@@ -32,7 +35,12 @@ pub fn enumerate(scenario: &Scenario, runs: u32) -> Vec<Job> {
         for &sensing in &scenario.sensing {
             for &estimator in &scenario.estimators {
                 for k in 0..u64::from(runs) {
-                    jobs.push(Job { motion, sensing, estimator, seed: scenario.first_seed + k });
+                    jobs.push(Job {
+                        motion,
+                        sensing,
+                        estimator,
+                        seed: scenario.first_seed + k,
+                    });
                 }
             }
         }
@@ -52,7 +60,11 @@ impl Shard {
     pub const ALL: Shard = Shard { index: 1, count: 1 };
 
     pub fn select(&self, jobs: &[Job]) -> Vec<Job> {
-        jobs.iter().enumerate().filter(|(j, _)| j % self.count == self.index - 1).map(|(_, job)| *job).collect()
+        jobs.iter()
+            .enumerate()
+            .filter(|(j, _)| j % self.count == self.index - 1)
+            .map(|(_, job)| *job)
+            .collect()
     }
 }
 
@@ -80,7 +92,9 @@ mod tests {
         let scenario = Scenario::load("compare").unwrap();
         let jobs = enumerate(&scenario, 3);
         assert_eq!(jobs.len(), 8 * 2 * 2 * 3);
-        let mut seen: Vec<Job> = (1..=5).flat_map(|i| Shard { index: i, count: 5 }.select(&jobs)).collect();
+        let mut seen: Vec<Job> = (1..=5)
+            .flat_map(|i| Shard { index: i, count: 5 }.select(&jobs))
+            .collect();
         seen.sort();
         let mut all = jobs.clone();
         all.sort();
@@ -91,7 +105,10 @@ mod tests {
 
     #[test]
     fn shard_syntax() {
-        assert_eq!("2/8".parse::<Shard>().unwrap(), Shard { index: 2, count: 8 });
+        assert_eq!(
+            "2/8".parse::<Shard>().unwrap(),
+            Shard { index: 2, count: 8 }
+        );
         for bad in ["0/8", "9/8", "2", "a/b", "1/0"] {
             assert!(bad.parse::<Shard>().is_err(), "{bad}");
         }

@@ -13,7 +13,11 @@ fn register_font() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
         // The font is compiled in; registration only fails for an invalid font file.
-        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular());
+        let _ = plotters::style::register_font(
+            "sans-serif",
+            FontStyle::Normal,
+            dejavu::sans::regular(),
+        );
     });
 }
 
@@ -38,7 +42,10 @@ const PALETTE: [RGBColor; 6] = [
 pub fn line_plot(path: &Path, title: &str, y_label: &str, lines: &[Line]) -> Result<(), String> {
     register_font();
     let err = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
-    let finite = lines.iter().flat_map(|l| l.points.iter()).filter(|(x, y)| x.is_finite() && y.is_finite());
+    let finite = lines
+        .iter()
+        .flat_map(|l| l.points.iter())
+        .filter(|(x, y)| x.is_finite() && y.is_finite());
     let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
     for &(x, y) in finite {
         x0 = x0.min(x);
@@ -51,7 +58,14 @@ pub fn line_plot(path: &Path, title: &str, y_label: &str, lines: &[Line]) -> Res
     }
     let pad = ((y1 - y0) * 0.05).max(1e-12);
     let mut svg = String::new();
-    draw(&mut svg, title, y_label, lines, (x0, x1, y0 - pad, y1 + pad)).map_err(|e| err(&e))?;
+    draw(
+        &mut svg,
+        title,
+        y_label,
+        lines,
+        (x0, x1, y0 - pad, y1 + pad),
+    )
+    .map_err(|e| err(&e))?;
     write_atomic(path, svg.as_bytes()).map_err(|e| err(&e))
 }
 
@@ -71,14 +85,30 @@ fn draw(
         .x_label_area_size(40)
         .y_label_area_size(70)
         .build_cartesian_2d(x0..x1.max(x0 + 1e-9), y0..y1)?;
-    chart.configure_mesh().x_desc("time (s)").y_desc(y_label).draw()?;
+    chart
+        .configure_mesh()
+        .x_desc("time (s)")
+        .y_desc(y_label)
+        .draw()?;
     for (k, line) in lines.iter().enumerate() {
         let color = PALETTE[k % PALETTE.len()];
-        let style = if line.dashed { color.mix(0.5).stroke_width(1) } else { color.stroke_width(2) };
+        let style = if line.dashed {
+            color.mix(0.5).stroke_width(1)
+        } else {
+            color.stroke_width(2)
+        };
         chart
-            .draw_series(LineSeries::new(line.points.iter().copied().filter(|(x, y)| x.is_finite() && y.is_finite()), style))?
+            .draw_series(LineSeries::new(
+                line.points
+                    .iter()
+                    .copied()
+                    .filter(|(x, y)| x.is_finite() && y.is_finite()),
+                style,
+            ))?
             .label(line.name.clone())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+            });
     }
     chart
         .configure_series_labels()
@@ -94,12 +124,21 @@ type Pick = fn(&Series) -> Vec<f64>;
 /// The quantities plotted as RMSE over time: file stem, axis label, extractor.
 const RMSE_QUANTITIES: [(&str, &str, Pick); 5] = [
     ("position", "IMU position RMSE (m)", |s| s.position.clone()),
-    ("orientation", "IMU orientation RMSE (deg)", |s| s.orientation_deg.clone()),
-    ("calib-rotation", "extrinsic rotation RMSE (deg)", |s| s.calib_rotation_deg.clone()),
-    ("calib-translation", "extrinsic translation RMSE (m)", |s| {
-        s.calib_translation.iter().map(|p| (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt()).collect()
+    ("orientation", "IMU orientation RMSE (deg)", |s| {
+        s.orientation_deg.clone()
     }),
-    ("time-offset", "time offset RMSE (s)", |s| s.time_offset.clone()),
+    ("calib-rotation", "extrinsic rotation RMSE (deg)", |s| {
+        s.calib_rotation_deg.clone()
+    }),
+    ("calib-translation", "extrinsic translation RMSE (m)", |s| {
+        s.calib_translation
+            .iter()
+            .map(|p| (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt())
+            .collect()
+    }),
+    ("time-offset", "time offset RMSE (s)", |s| {
+        s.time_offset.clone()
+    }),
 ];
 
 fn cell_name(c: &Cell) -> String {
@@ -116,9 +155,16 @@ pub fn write_plots(results: &[JobResult], dir: &Path) -> Result<Vec<PathBuf>, St
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let cells = by_cell(results);
     let mut written = Vec::new();
-    let mut groups: std::collections::BTreeMap<(String, String), Vec<(&Cell, &Vec<&JobResult>)>> = Default::default();
+    let mut groups: std::collections::BTreeMap<(String, String), Vec<(&Cell, &Vec<&JobResult>)>> =
+        Default::default();
     for (cell, records) in &cells {
-        groups.entry((cell.sensing.name().replace('+', "-"), cell.estimator.to_string())).or_default().push((cell, records));
+        groups
+            .entry((
+                cell.sensing.name().replace('+', "-"),
+                cell.estimator.to_string(),
+            ))
+            .or_default()
+            .push((cell, records));
     }
     for ((sensing, estimator), members) in &groups {
         for (stem, label, pick) in RMSE_QUANTITIES {
@@ -126,7 +172,11 @@ pub fn write_plots(results: &[JobResult], dir: &Path) -> Result<Vec<PathBuf>, St
                 .iter()
                 .map(|(cell, records)| {
                     let (t, v) = rmse_over_time(records, &pick);
-                    Line { name: cell.motion.to_string(), points: t.into_iter().zip(v).collect(), dashed: false }
+                    Line {
+                        name: cell.motion.to_string(),
+                        points: t.into_iter().zip(v).collect(),
+                        dashed: false,
+                    }
                 })
                 .filter(|l| !l.points.is_empty())
                 .collect();
@@ -134,48 +184,127 @@ pub fn write_plots(results: &[JobResult], dir: &Path) -> Result<Vec<PathBuf>, St
                 continue;
             }
             let path = dir.join(format!("rmse-{stem}-{sensing}-{estimator}.svg"));
-            line_plot(&path, &format!("{label}, {sensing}, {estimator}"), label, &lines)?;
+            line_plot(
+                &path,
+                &format!("{label}, {sensing}, {estimator}"),
+                label,
+                &lines,
+            )?;
             written.push(path);
         }
     }
     for (cell, records) in &cells {
-        let stem = format!("{}-{}-{}", cell.motion, cell.sensing.name().replace('+', "-"), cell.estimator);
+        let stem = format!(
+            "{}-{}-{}",
+            cell.motion,
+            cell.sensing.name().replace('+', "-"),
+            cell.estimator
+        );
         let axes: Vec<Line> = ["x", "y", "z"]
             .iter()
             .enumerate()
             .map(|(k, axis)| {
-                let (t, v) = rmse_over_time(records, &|s: &Series| s.calib_translation.iter().map(|p| p[k]).collect());
-                Line { name: format!("p_CI {axis}"), points: t.into_iter().zip(v).collect(), dashed: false }
+                let (t, v) = rmse_over_time(records, &|s: &Series| {
+                    s.calib_translation.iter().map(|p| p[k]).collect()
+                });
+                Line {
+                    name: format!("p_CI {axis}"),
+                    points: t.into_iter().zip(v).collect(),
+                    dashed: false,
+                }
             })
             .filter(|l| !l.points.is_empty())
             .collect();
         if !axes.is_empty() {
             let path = dir.join(format!("translation-axes-{stem}.svg"));
-            line_plot(&path, &format!("extrinsic translation RMSE per axis, {}", cell_name(cell)), "RMSE (m)", &axes)?;
+            line_plot(
+                &path,
+                &format!("extrinsic translation RMSE per axis, {}", cell_name(cell)),
+                "RMSE (m)",
+                &axes,
+            )?;
             written.push(path);
         }
         if let Some(Ok(first)) = records.first().map(|r| r.outcome.as_ref()) {
             let s = &first.series;
             let mut lines = Vec::new();
             for (k, axis) in ["x", "y", "z"].iter().enumerate() {
-                let err: Vec<(f64, f64)> = s.t.iter().zip(&s.calib_translation).map(|(t, p)| (*t, p[k])).collect();
-                let bound: Vec<(f64, f64)> = s.t.iter().zip(&s.sigma_translation).map(|(t, p)| (*t, 3.0 * p[k])).collect();
-                lines.push(Line { name: format!("error {axis}"), points: err, dashed: false });
-                lines.push(Line { name: format!("3 sigma {axis}"), points: bound.clone(), dashed: true });
-                lines.push(Line { name: format!("-3 sigma {axis}"), points: bound.iter().map(|(t, b)| (*t, -b)).collect(), dashed: true });
+                let err: Vec<(f64, f64)> =
+                    s.t.iter()
+                        .zip(&s.calib_translation)
+                        .map(|(t, p)| (*t, p[k]))
+                        .collect();
+                let bound: Vec<(f64, f64)> =
+                    s.t.iter()
+                        .zip(&s.sigma_translation)
+                        .map(|(t, p)| (*t, 3.0 * p[k]))
+                        .collect();
+                lines.push(Line {
+                    name: format!("error {axis}"),
+                    points: err,
+                    dashed: false,
+                });
+                lines.push(Line {
+                    name: format!("3 sigma {axis}"),
+                    points: bound.clone(),
+                    dashed: true,
+                });
+                lines.push(Line {
+                    name: format!("-3 sigma {axis}"),
+                    points: bound.iter().map(|(t, b)| (*t, -b)).collect(),
+                    dashed: true,
+                });
             }
             let path = dir.join(format!("bounds-translation-{stem}.svg"));
-            line_plot(&path, &format!("p_CI error and 3-sigma bounds, seed {}, {}", first_seed(records), cell_name(cell)), "m", &lines)?;
+            line_plot(
+                &path,
+                &format!(
+                    "p_CI error and 3-sigma bounds, seed {}, {}",
+                    first_seed(records),
+                    cell_name(cell)
+                ),
+                "m",
+                &lines,
+            )?;
             written.push(path);
-            let td: Vec<(f64, f64)> = s.t.iter().zip(&s.time_offset).map(|(t, e)| (*t, *e)).collect();
-            let b: Vec<(f64, f64)> = s.t.iter().zip(&s.sigma_time_offset).map(|(t, e)| (*t, 3.0 * e)).collect();
+            let td: Vec<(f64, f64)> =
+                s.t.iter()
+                    .zip(&s.time_offset)
+                    .map(|(t, e)| (*t, *e))
+                    .collect();
+            let b: Vec<(f64, f64)> =
+                s.t.iter()
+                    .zip(&s.sigma_time_offset)
+                    .map(|(t, e)| (*t, 3.0 * e))
+                    .collect();
             let lines = vec![
-                Line { name: "t_d error".into(), points: td, dashed: false },
-                Line { name: "3 sigma".into(), points: b.clone(), dashed: true },
-                Line { name: "-3 sigma".into(), points: b.iter().map(|(t, v)| (*t, -v)).collect(), dashed: true },
+                Line {
+                    name: "t_d error".into(),
+                    points: td,
+                    dashed: false,
+                },
+                Line {
+                    name: "3 sigma".into(),
+                    points: b.clone(),
+                    dashed: true,
+                },
+                Line {
+                    name: "-3 sigma".into(),
+                    points: b.iter().map(|(t, v)| (*t, -v)).collect(),
+                    dashed: true,
+                },
             ];
             let path = dir.join(format!("bounds-time-offset-{stem}.svg"));
-            line_plot(&path, &format!("t_d error and 3-sigma bounds, seed {}, {}", first_seed(records), cell_name(cell)), "s", &lines)?;
+            line_plot(
+                &path,
+                &format!(
+                    "t_d error and 3-sigma bounds, seed {}, {}",
+                    first_seed(records),
+                    cell_name(cell)
+                ),
+                "s",
+                &lines,
+            )?;
             written.push(path);
         }
     }

@@ -40,8 +40,13 @@ impl Series {
             s.t.push(e.t);
             s.position.push(e.position.norm());
             s.orientation_deg.push(e.orientation.norm().to_degrees());
-            s.calib_rotation_deg.push(e.calib_rotation.norm().to_degrees());
-            s.calib_translation.push([e.calib_translation.x, e.calib_translation.y, e.calib_translation.z]);
+            s.calib_rotation_deg
+                .push(e.calib_rotation.norm().to_degrees());
+            s.calib_translation.push([
+                e.calib_translation.x,
+                e.calib_translation.y,
+                e.calib_translation.z,
+            ]);
             s.time_offset.push(e.time_offset);
             s.sigma_translation.push([sd[3], sd[4], sd[5]]);
             s.sigma_time_offset.push(sd[6]);

@@ -21,7 +21,9 @@ fn job_path(out: &Path, job: &Job) -> PathBuf {
 /// job, counts as missing and is run again).
 pub fn load_result(out: &Path, job: &Job) -> Option<JobResult> {
     let text = std::fs::read_to_string(job_path(out, job)).ok()?;
-    serde_json::from_str::<JobResult>(&text).ok().filter(|r| r.job == *job)
+    serde_json::from_str::<JobResult>(&text)
+        .ok()
+        .filter(|r| r.job == *job)
 }
 
 /// Runs the jobs whose records are missing, in parallel on `threads` threads (all cores when
@@ -38,7 +40,11 @@ pub fn run_jobs(
 ) -> Result<Vec<JobResult>, String> {
     let dir = jobs_dir(out);
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-    let pending: Vec<Job> = jobs.iter().filter(|j| load_result(out, j).is_none()).copied().collect();
+    let pending: Vec<Job> = jobs
+        .iter()
+        .filter(|j| load_result(out, j).is_none())
+        .copied()
+        .collect();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads.unwrap_or(0))
         .build()
@@ -56,12 +62,15 @@ pub fn run_jobs(
     pool.install(|| {
         // faer's own parallelism would fight the job-level parallelism (CRATES.md).
         faer::set_global_parallelism(faer::Par::Seq);
-        pending.par_iter().progress_with(bar.clone()).try_for_each(|job| {
-            let result = execute(job);
-            let json = serde_json::to_string(&result).map_err(|e| e.to_string())?;
-            let path = job_path(out, job);
-            write_atomic(&path, json.as_bytes()).map_err(|e| format!("{}: {e}", path.display()))
-        })
+        pending
+            .par_iter()
+            .progress_with(bar.clone())
+            .try_for_each(|job| {
+                let result = execute(job);
+                let json = serde_json::to_string(&result).map_err(|e| e.to_string())?;
+                let path = job_path(out, job);
+                write_atomic(&path, json.as_bytes()).map_err(|e| format!("{}: {e}", path.display()))
+            })
     })?;
     bar.finish_and_clear();
     jobs.iter()

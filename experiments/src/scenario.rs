@@ -62,7 +62,9 @@ impl FromStr for EstimatorKind {
         match s {
             "msckf" => Ok(Self::Msckf),
             "smoother" => Ok(Self::Smoother),
-            _ => Err(format!("unknown estimator '{s}': expected msckf or smoother")),
+            _ => Err(format!(
+                "unknown estimator '{s}': expected msckf or smoother"
+            )),
         }
     }
 }
@@ -113,7 +115,8 @@ pub const BUILT_IN: [(&str, &str); 3] = [
 impl Scenario {
     /// Parses a scenario; `origin` names the file in errors.
     pub fn parse(text: &str, origin: &str) -> Result<Self, String> {
-        let s: Self = toml::from_str(text).map_err(|e| format!("{origin}: {}", e.to_string().trim_end()))?;
+        let s: Self =
+            toml::from_str(text).map_err(|e| format!("{origin}: {}", e.to_string().trim_end()))?;
         s.validate().map_err(|e| format!("{origin}: {e}"))?;
         Ok(s)
     }
@@ -143,7 +146,10 @@ impl Scenario {
             return Err("key 'runs': expected at least 1".into());
         }
         if !(self.duration.is_finite() && self.duration > 0.0) {
-            return Err(format!("key 'duration': expected a positive number of seconds, found {}", self.duration));
+            return Err(format!(
+                "key 'duration': expected a positive number of seconds, found {}",
+                self.duration
+            ));
         }
         Ok(())
     }
@@ -161,7 +167,10 @@ mod tests {
         }
         let compare = Scenario::load("compare").unwrap();
         assert_eq!(compare.motions.len(), Motion::ALL.len());
-        assert_eq!(compare.estimators, vec![EstimatorKind::Msckf, EstimatorKind::Smoother]);
+        assert_eq!(
+            compare.estimators,
+            vec![EstimatorKind::Msckf, EstimatorKind::Smoother]
+        );
     }
 
     #[test]
@@ -171,8 +180,11 @@ mod tests {
         let base = "name='x'\nmotions=['random']\nsensing=['local']\nestimators=['msckf']\n";
         let e = Scenario::parse(&format!("{base}runs=0\nduration=1.0"), "a.toml").unwrap_err();
         assert!(e.contains("'runs'"), "{e}");
-        let e = Scenario::parse(&format!("{base}runs=1\nduration=1.0\nspeed=2"), "a.toml").unwrap_err();
+        let e =
+            Scenario::parse(&format!("{base}runs=1\nduration=1.0\nspeed=2"), "a.toml").unwrap_err();
         assert!(e.contains("speed"), "{e}");
-        assert!(Scenario::load("no-such-scenario").unwrap_err().contains("compare"));
+        assert!(Scenario::load("no-such-scenario")
+            .unwrap_err()
+            .contains("compare"));
     }
 }

@@ -52,10 +52,20 @@ fn format_error(block: Block, v: f64) -> String {
 
 fn cell(r: &ContrastRow) -> String {
     let verdict = if r.converged { "conv" } else { "not conv" };
-    let nees = r.anees.map(|v| format!(", NEES {v:.2}")).unwrap_or_default();
+    let nees = r
+        .anees
+        .map(|v| format!(", NEES {v:.2}"))
+        .unwrap_or_default();
     let flag = if r.agrees { "" } else { " **DISAGREES**" };
-    let failed = if r.failed > 0 { format!(", {} failed", r.failed) } else { String::new() };
-    format!("{} {verdict}{nees}{failed}{flag}", format_error(r.block, r.final_error))
+    let failed = if r.failed > 0 {
+        format!(", {} failed", r.failed)
+    } else {
+        String::new()
+    };
+    format!(
+        "{} {verdict}{nees}{failed}{flag}",
+        format_error(r.block, r.final_error)
+    )
 }
 
 /// The Markdown contrast table.
@@ -66,9 +76,13 @@ pub fn contrast_markdown(rows: &[ContrastRow]) -> String {
         e.dedup();
         e
     };
-    let mut by_case: BTreeMap<(Motion, bool), BTreeMap<(EstimatorKind, Block), &ContrastRow>> = BTreeMap::new();
+    let mut by_case: BTreeMap<(Motion, bool), BTreeMap<(EstimatorKind, Block), &ContrastRow>> =
+        BTreeMap::new();
     for r in rows {
-        by_case.entry((r.motion, r.global_pose)).or_default().insert((r.estimator, r.block), r);
+        by_case
+            .entry((r.motion, r.global_pose))
+            .or_default()
+            .insert((r.estimator, r.block), r);
     }
     let mut s = String::new();
     s.push_str("| motion | sensing | predicted observable (R, p, t_d) |");
@@ -87,14 +101,24 @@ pub fn contrast_markdown(rows: &[ContrastRow]) -> String {
         let predicted: Vec<&str> = Block::ALL
             .iter()
             .map(|b| {
-                let observable = cells.values().find(|r| r.block == *b).is_some_and(|r| r.predicted_observable);
-                if observable { "obs" } else { "unobs" }
+                let observable = cells
+                    .values()
+                    .find(|r| r.block == *b)
+                    .is_some_and(|r| r.predicted_observable);
+                if observable {
+                    "obs"
+                } else {
+                    "unobs"
+                }
             })
             .collect();
         let _ = write!(s, "| {motion} | {sensing} | {} |", predicted.join(", "));
         for e in &estimators {
             for b in Block::ALL {
-                let text = cells.get(&(*e, b)).map(|r| cell(r)).unwrap_or_else(|| "-".into());
+                let text = cells
+                    .get(&(*e, b))
+                    .map(|r| cell(r))
+                    .unwrap_or_else(|| "-".into());
                 let _ = write!(s, " {text} |");
             }
         }

@@ -1,5 +1,7 @@
 //! Argument parsing and dispatch of the subcommands.
 
+mod simulate;
+
 use clap::{Parser, Subcommand};
 
 /// Errors of the command line: a one-line cause, printed by `main`.
@@ -24,6 +26,8 @@ pub enum Command {
         #[arg(long, default_value = "vicalib-out")]
         out: std::path::PathBuf,
     },
+    /// Simulate a dataset directory along a motion primitive or a TUM trajectory.
+    Simulate(simulate::SimulateArgs),
 }
 
 /// Runs one parsed command line.
@@ -33,5 +37,6 @@ pub fn run(cli: Cli) -> CliResult {
             let _ = out;
             Err("compare: not built yet".into())
         }
+        Command::Simulate(args) => simulate::run(args),
     }
 }

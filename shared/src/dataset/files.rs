@@ -6,7 +6,7 @@ use std::io::ErrorKind;
 use std::path::Path;
 
 /// The UTF-8 text of a required file.
-pub(super) fn read_text(path: &Path) -> Result<String, DatasetError> {
+pub(crate) fn read_text(path: &Path) -> Result<String, DatasetError> {
     read_optional_text(path)?.ok_or_else(|| DatasetError::Missing {
         path: path.to_owned(),
     })

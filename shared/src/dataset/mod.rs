@@ -39,6 +39,10 @@ mod types;
 mod tests;
 
 pub use error::{DatasetError, Field};
+pub(crate) use files::read_text;
+pub(crate) use sensor_toml::{
+    format as format_sensor_toml, parse_table as parse_sensor_table, toml_error,
+};
 pub use time::{ns_to_seconds, seconds_to_ns};
 pub use types::*;
 

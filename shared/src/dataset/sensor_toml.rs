@@ -18,6 +18,7 @@ use crate::state::Calibration;
 use serde::{Deserialize, Serialize};
 use std::fmt::Display;
 use std::path::Path;
+use toml::de::DeTable;
 use toml::Spanned;
 
 #[derive(Serialize, Deserialize)]
@@ -101,7 +102,7 @@ struct InitialCalibrationTable {
 }
 
 /// The text of `sensor.toml` (to be written at `path`).
-pub(super) fn format(path: &Path, sensor: &SensorConfig) -> Result<String, DatasetError> {
+pub(crate) fn format(path: &Path, sensor: &SensorConfig) -> Result<String, DatasetError> {
     toml::to_string(&SensorFile::from(sensor)).map_err(|e| DatasetError::Toml {
         path: path.to_owned(),
         line: None,
@@ -112,21 +113,37 @@ pub(super) fn format(path: &Path, sensor: &SensorConfig) -> Result<String, Datas
 
 /// The sensor configuration of `sensor.toml` text read from `path`.
 pub(super) fn parse(path: &Path, text: &str) -> Result<SensorConfig, DatasetError> {
-    let file: SensorFile = toml::from_str(text).map_err(|e| {
-        let line = e.span().map(|span| line_of(text, span.start));
-        let source_line = line
-            .and_then(|l| text.lines().nth(l - 1))
-            .unwrap_or("")
-            .trim()
-            .to_owned();
-        DatasetError::Toml {
-            path: path.to_owned(),
-            line,
-            message: e.message().trim().to_owned(),
-            source_line,
-        }
-    })?;
+    let table = DeTable::parse(text).map_err(|e| toml_error(path, text, &e))?;
+    parse_table(path, text, table)
+}
+
+/// The sensor configuration held by `table`, a parsed TOML document whose spans point into `text`
+/// (read from `path`). Besides [`parse`], the simulator's configuration uses it: its sensor tables
+/// have the layout of `sensor.toml`, laid over the defaults before they come here.
+pub(crate) fn parse_table(
+    path: &Path,
+    text: &str,
+    table: Spanned<DeTable<'_>>,
+) -> Result<SensorConfig, DatasetError> {
+    let file = SensorFile::deserialize(toml::de::Deserializer::from(table))
+        .map_err(|e| toml_error(path, text, &e))?;
     file.to_config(&Checker { path, text })
+}
+
+/// A TOML error of `text` (read from `path`), with the line and the text of the line it points at.
+pub(crate) fn toml_error(path: &Path, text: &str, e: &toml::de::Error) -> DatasetError {
+    let line = e.span().map(|span| line_of(text, span.start));
+    let source_line = line
+        .and_then(|l| text.lines().nth(l - 1))
+        .unwrap_or("")
+        .trim()
+        .to_owned();
+    DatasetError::Toml {
+        path: path.to_owned(),
+        line,
+        message: e.message().trim().to_owned(),
+        source_line,
+    }
 }
 
 /// The 1-based line of byte `offset` of `text`.

@@ -4,7 +4,9 @@
 mod metrics;
 pub mod output;
 
-pub use metrics::{evaluate, interpolate_truth, Evaluation, FinalCalibrationError, MeanNees, Nees, SampleError};
+pub use metrics::{
+    evaluate, interpolate_truth, Evaluation, FinalCalibrationError, MeanNees, Nees, SampleError,
+};
 
 use crate::geometry::Vec3;
 use crate::state::{Calibration, ImuState};
