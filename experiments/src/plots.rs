@@ -155,8 +155,9 @@ pub fn write_plots(results: &[JobResult], dir: &Path) -> Result<Vec<PathBuf>, St
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let cells = by_cell(results);
     let mut written = Vec::new();
-    let mut groups: std::collections::BTreeMap<(String, String), Vec<(&Cell, &Vec<&JobResult>)>> =
-        Default::default();
+    // Cells grouped by (sensing, estimator): one RMSE plot per group, a line per motion.
+    type Group<'a> = Vec<(&'a Cell, &'a Vec<&'a JobResult>)>;
+    let mut groups: std::collections::BTreeMap<(String, String), Group> = Default::default();
     for (cell, records) in &cells {
         groups
             .entry((

@@ -76,8 +76,8 @@ pub fn contrast_markdown(rows: &[ContrastRow]) -> String {
         e.dedup();
         e
     };
-    let mut by_case: BTreeMap<(Motion, bool), BTreeMap<(EstimatorKind, Block), &ContrastRow>> =
-        BTreeMap::new();
+    type Cells<'a> = BTreeMap<(EstimatorKind, Block), &'a ContrastRow>;
+    let mut by_case: BTreeMap<(Motion, bool), Cells> = BTreeMap::new();
     for r in rows {
         by_case
             .entry((r.motion, r.global_pose))
