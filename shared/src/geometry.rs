@@ -153,8 +153,13 @@ pub fn jpl_xyzw(r: &Rot3) -> [f64; 4] {
 }
 
 /// Orthonormalizes a rotation that has drifted by round-off (through its quaternion).
+///
+/// The quaternion read off a drifted matrix has a norm off one by about the drift, so it is
+/// normalized before going back: otherwise the drift is not removed but amplified, and grows
+/// exponentially over repeated calls.
 pub fn renormalize(r: &Rot3) -> Rot3 {
-    UnitQuaternion::from_rotation_matrix(r).to_rotation_matrix()
+    let q = UnitQuaternion::from_rotation_matrix(r);
+    UnitQuaternion::from_quaternion(q.into_inner()).to_rotation_matrix()
 }
 
 #[cfg(test)]
@@ -259,6 +264,18 @@ mod tests {
         fn jacobian_inverses_are_inverses(phi in vec3(2.5)) {
             prop_assert!((right_jacobian(&phi) * right_jacobian_inv(&phi) - Mat3::identity()).norm() < 1e-10);
             prop_assert!((left_jacobian(&phi) * left_jacobian_inv(&phi) - Mat3::identity()).norm() < 1e-10);
+        }
+    }
+
+    #[test]
+    fn renormalize_removes_drift_instead_of_amplifying_it() {
+        let mut r = exp_so3(&Vec3::new(0.3, 2.9, -0.4));
+        for _ in 0..50 {
+            // A 1e-6 drift (far above round-off), then renormalized.
+            let drifted = Rot3::from_matrix_unchecked(r.matrix() * (1.0 + 1e-6));
+            r = renormalize(&drifted);
+            let m = r.matrix();
+            assert!((m * m.transpose() - Mat3::identity()).norm() < 1e-14);
         }
     }
 

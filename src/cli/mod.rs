@@ -1,5 +1,6 @@
 //! Argument parsing and dispatch of the subcommands.
 
+mod run;
 mod simulate;
 
 use clap::{Parser, Subcommand};
@@ -28,6 +29,8 @@ pub enum Command {
     },
     /// Simulate a dataset directory along a motion primitive or a TUM trajectory.
     Simulate(simulate::SimulateArgs),
+    /// Runs one estimator over a dataset directory and writes its output files.
+    Run(run::RunArgs),
 }
 
 /// Runs one parsed command line.
@@ -38,5 +41,6 @@ pub fn run(cli: Cli) -> CliResult {
             Err("compare: not built yet".into())
         }
         Command::Simulate(args) => simulate::run(args),
+        Command::Run(args) => run::run(&args),
     }
 }

@@ -1,0 +1,334 @@
+//! The incremental filter: feed IMU samples, camera frames and global poses in any interleaving;
+//! each measurement is processed once the IMU covers its IMU time.
+//!
+//! A frame stamped `t` (sensor clock) is processed at IMU time `t - t_d_hat` (the estimate when it
+//! is processed): propagate, clone, add its observations to the tracks, update with the tracks that
+//! ended and (when the window is full) with those reaching the oldest clone, marginalize the oldest
+//! clone, and record an [`EstimateSample`]. A global pose is processed at its IMU time: propagate,
+//! update. Events are taken in the order of their IMU times.
+
+use crate::config::{InitMode, MsckfConfig};
+use crate::error::FilterError;
+use crate::init::{initial_state, static_imu_state};
+use crate::propagator::propagate_state;
+use crate::state::FilterState;
+use crate::state_helper::{add_clone, marginalize_oldest};
+use crate::tracks::{TrackObservation, Tracks};
+use crate::triangulation::Sensor;
+use crate::update_global_pose::update_global_pose;
+use crate::update_msckf::{MsckfUpdater, UpdateStats};
+use nalgebra::Vector3;
+use std::collections::VecDeque;
+use vicalib_shared::dataset::{CalibrationPrior, Frame, GlobalPose, SensorConfig};
+use vicalib_shared::estimate::EstimateSample;
+use vicalib_shared::imu::{interpolate, ImuNoise, ImuSample};
+use vicalib_shared::sensors::MeasurementKind;
+use vicalib_shared::state::ImuState;
+
+/// How the filter's IMU state starts.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Start {
+    /// A known IMU state at IMU time `t` (e.g. ground truth).
+    Known { t: f64, imu: ImuState },
+    /// At rest: from the mean IMU reading over the first `init.static_duration` seconds.
+    Static,
+}
+
+/// Totals of what the filter did.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct FilterStats {
+    pub frames: usize,
+    /// Frames dropped because their IMU time precedes the start of the filter.
+    pub frames_before_start: usize,
+    pub global_poses: usize,
+    pub features: UpdateStats,
+}
+
+/// The MSCKF with online calibration (crate docs).
+#[derive(Clone, Debug)]
+pub struct Msckf {
+    config: MsckfConfig,
+    sensor: Sensor,
+    noise: ImuNoise,
+    global_pose_sigma: Option<(f64, f64)>,
+    prior: CalibrationPrior,
+    start: Start,
+    state: Option<FilterState>,
+    /// IMU time at which the state started (frames before it are dropped).
+    start_time: f64,
+    imu: Vec<ImuSample>,
+    frames: VecDeque<Frame>,
+    poses: VecDeque<GlobalPose>,
+    tracks: Tracks,
+    ended: Vec<(u64, Vec<TrackObservation>)>,
+    updater: MsckfUpdater,
+    next_frame: u64,
+    estimates: Vec<EstimateSample>,
+    stats: FilterStats,
+}
+
+/// IMU samples kept before the current time once the buffer is pruned.
+const IMU_KEEP_BEHIND: usize = 2;
+/// The buffer is pruned when it holds this many samples before the current time.
+const IMU_PRUNE_AT: usize = 4096;
+
+impl Msckf {
+    /// A filter for the sensors of `sensor` (camera, noise, calibration prior, global pose sigmas).
+    pub fn new(
+        config: &MsckfConfig,
+        sensor: &SensorConfig,
+        start: Start,
+    ) -> Result<Self, FilterError> {
+        config.validate().map_err(FilterError::Config)?;
+        let kind = sensor.camera.measurement;
+        if kind == MeasurementKind::Range {
+            return Err(FilterError::Input(
+                "range-only measurements cannot be triangulated by the MSCKF".into(),
+            ));
+        }
+        let camera = &sensor.camera;
+        let sigma = kind.stack(
+            camera.range_sigma,
+            &nalgebra::Vector2::new(camera.pixel_sigma, camera.pixel_sigma),
+        );
+        let sigma = Vector3::from_fn(|i, _| if i < kind.dim() { sigma[i] } else { 1.0 });
+        let (state, start_time) = match start {
+            Start::Known { t, imu } => (
+                Some(initial_state(t, imu, config, &sensor.calibration_initial)),
+                t,
+            ),
+            Start::Static => (None, f64::INFINITY),
+        };
+        Ok(Self {
+            config: config.clone(),
+            sensor: Sensor {
+                kind,
+                camera: camera.model,
+                sigma,
+            },
+            noise: sensor.imu.noise,
+            global_pose_sigma: sensor
+                .global_pose
+                .filter(|_| config.global_pose_update)
+                .map(|g| (g.sigma_theta, g.sigma_p)),
+            prior: sensor.calibration_initial,
+            start,
+            state,
+            start_time,
+            imu: Vec::new(),
+            frames: VecDeque::new(),
+            poses: VecDeque::new(),
+            tracks: Tracks::default(),
+            ended: Vec::new(),
+            updater: MsckfUpdater::new(
+                config.chi2_confidence,
+                config.window,
+                config.min_track_length,
+                config.triangulation,
+                config.fej,
+            ),
+            next_frame: 0,
+            estimates: Vec::new(),
+            stats: FilterStats::default(),
+        })
+    }
+
+    /// Adds an IMU sample (times strictly increasing) and processes what it makes ready.
+    pub fn feed_imu(&mut self, sample: ImuSample) -> Result<(), FilterError> {
+        if let Some(last) = self.imu.last() {
+            if sample.t.partial_cmp(&last.t) != Some(std::cmp::Ordering::Greater) {
+                return Err(FilterError::Input(format!(
+                    "IMU sample at {} s does not follow the previous one at {} s",
+                    sample.t, last.t
+                )));
+            }
+        }
+        self.imu.push(sample);
+        if self.state.is_none() {
+            self.try_static_start();
+        }
+        self.process_ready()
+    }
+
+    /// Queues a camera frame (stamps strictly increasing) and processes what is ready.
+    pub fn feed_frame(&mut self, frame: Frame) -> Result<(), FilterError> {
+        if let Some(last) = self.frames.back() {
+            if frame.stamp.partial_cmp(&last.stamp) != Some(std::cmp::Ordering::Greater) {
+                return Err(FilterError::Input(format!(
+                    "frame at {} s does not follow the previous one at {} s",
+                    frame.stamp, last.stamp
+                )));
+            }
+        }
+        self.frames.push_back(frame);
+        self.process_ready()
+    }
+
+    /// Queues a global pose measurement (ignored when the config or the sensor has none).
+    pub fn feed_global_pose(&mut self, pose: GlobalPose) -> Result<(), FilterError> {
+        if self.global_pose_sigma.is_some() {
+            self.poses.push_back(pose);
+        }
+        self.process_ready()
+    }
+
+    /// The current state (`None` before a static start has its data).
+    pub fn state(&self) -> Option<&FilterState> {
+        self.state.as_ref()
+    }
+
+    /// The estimate after each processed frame.
+    pub fn estimates(&self) -> &[EstimateSample] {
+        &self.estimates
+    }
+
+    /// Moves the recorded estimates out.
+    pub fn take_estimates(&mut self) -> Vec<EstimateSample> {
+        std::mem::take(&mut self.estimates)
+    }
+
+    pub fn stats(&self) -> &FilterStats {
+        &self.stats
+    }
+
+    /// The static start, once the IMU spans `init.static_duration`.
+    fn try_static_start(&mut self) {
+        let (Some(first), Some(last)) = (self.imu.first(), self.imu.last()) else {
+            return;
+        };
+        if matches!(self.start, Start::Static)
+            && last.t - first.t >= self.config.init.static_duration
+        {
+            if let Some(imu) = static_imu_state(&self.imu) {
+                self.state = Some(initial_state(last.t, imu, &self.config, &self.prior));
+                self.start_time = last.t;
+            }
+        }
+    }
+
+    /// Processes queued frames and global poses, earliest IMU time first, while the IMU covers them.
+    fn process_ready(&mut self) -> Result<(), FilterError> {
+        let Some(imu_end) = self.imu.last().map(|s| s.t) else {
+            return Ok(());
+        };
+        while let Some(state) = &self.state {
+            let t_d = state.calibration.t_d;
+            let frame_t = self.frames.front().map(|f| f.stamp - t_d);
+            let pose_t = self.poses.front().map(|p| p.t);
+            let frame_first = match (frame_t, pose_t) {
+                (Some(f), Some(p)) => f <= p,
+                (Some(_), None) => true,
+                (None, Some(_)) => false,
+                (None, None) => break,
+            };
+            let t = if frame_first { frame_t } else { pose_t }.unwrap_or(f64::INFINITY);
+            if t > imu_end {
+                break;
+            }
+            if frame_first {
+                if let Some(frame) = self.frames.pop_front() {
+                    self.process_frame(&frame, t)?;
+                }
+            } else if let Some(pose) = self.poses.pop_front() {
+                self.process_global_pose(&pose)?;
+            }
+        }
+        self.prune_imu();
+        Ok(())
+    }
+
+    fn process_frame(&mut self, frame: &Frame, t: f64) -> Result<(), FilterError> {
+        let Some(state) = self.state.as_mut() else {
+            return Ok(());
+        };
+        if t < self.start_time {
+            self.stats.frames_before_start += 1;
+            return Ok(());
+        }
+        // A t_d correction by a global pose update between queueing and now can move the frame a
+        // few microseconds before the last processed event: it is cloned at the current time.
+        let t = t.max(state.t);
+        propagate_state(state, &self.imu, t, &self.noise, self.config.fej)?;
+        let w_m = interpolate(&self.imu, t)?.w;
+        let id = self.next_frame;
+        self.next_frame += 1;
+        add_clone(state, id, frame.stamp, &(w_m - state.imu.b_g));
+        self.tracks
+            .add_frame(id, &frame.observations, self.sensor.kind, &mut self.ended);
+        let full = state.clones.len() >= self.config.window;
+        let oldest = state.clones.front().map(|c| c.frame);
+        let reaching = match oldest {
+            Some(f) if full => self.tracks.take_observed_in(f),
+            _ => Vec::new(),
+        };
+        let used = self
+            .ended
+            .iter()
+            .chain(reaching.iter())
+            .map(|(_, track)| track.as_slice());
+        let stats = self.updater.update(state, used, &self.sensor)?;
+        let total = &mut self.stats.features;
+        total.used += stats.used;
+        total.too_short += stats.too_short;
+        total.not_triangulated += stats.not_triangulated;
+        total.gated += stats.gated;
+        total.rows += stats.rows;
+        if full {
+            marginalize_oldest(state);
+        }
+        self.stats.frames += 1;
+        self.estimates.push(state.sample(frame.stamp));
+        Ok(())
+    }
+
+    fn process_global_pose(&mut self, pose: &GlobalPose) -> Result<(), FilterError> {
+        let (Some(state), Some((sigma_theta, sigma_p))) =
+            (self.state.as_mut(), self.global_pose_sigma)
+        else {
+            return Ok(());
+        };
+        if pose.t < state.t {
+            return Ok(());
+        }
+        propagate_state(state, &self.imu, pose.t, &self.noise, self.config.fej)?;
+        update_global_pose(state, pose, sigma_theta, sigma_p)?;
+        self.stats.global_poses += 1;
+        Ok(())
+    }
+
+    /// Drops IMU samples well before the current time (keeping the ones interpolation needs).
+    fn prune_imu(&mut self) {
+        let Some(state) = &self.state else { return };
+        let behind = self.imu.partition_point(|s| s.t <= state.t);
+        if behind > IMU_PRUNE_AT {
+            self.imu.drain(..behind - IMU_KEEP_BEHIND);
+        }
+    }
+}
+
+/// The start the config asks for on `dataset`-like inputs: ground truth at its first time covered
+/// by the IMU, or a static start.
+pub fn start_for(
+    mode: InitMode,
+    imu: &[ImuSample],
+    groundtruth: &[vicalib_shared::dataset::GroundTruth],
+) -> Result<Start, FilterError> {
+    match mode {
+        InitMode::Static => Ok(Start::Static),
+        InitMode::GroundTruth => {
+            let first = imu
+                .first()
+                .ok_or_else(|| FilterError::Input("no IMU samples".into()))?
+                .t;
+            groundtruth
+                .iter()
+                .find(|g| g.t >= first)
+                .map(|g| Start::Known { t: g.t, imu: g.state })
+                .ok_or_else(|| {
+                    FilterError::Input(
+                        "a ground-truth start needs ground truth within the IMU span (or set init.mode = \"static\")".into(),
+                    )
+                })
+        }
+    }
+}
