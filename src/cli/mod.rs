@@ -1,5 +1,6 @@
-//! Argument parsing and dispatch of the subcommands.
+//! Argument parsing and dispatch of the subcommands (INTERFACE.md).
 
+mod hessian;
 mod run;
 mod simulate;
 
@@ -21,26 +22,19 @@ pub struct Cli {
 
 #[derive(Subcommand, Debug)]
 pub enum Command {
-    /// The main job: the built-in default study, printed as a table, with files under ./vicalib-out/.
-    Compare {
-        /// Output directory.
-        #[arg(long, default_value = "vicalib-out")]
-        out: std::path::PathBuf,
-    },
     /// Simulate a dataset directory along a motion primitive or a TUM trajectory.
     Simulate(simulate::SimulateArgs),
     /// Runs one estimator over a dataset directory and writes its output files.
     Run(run::RunArgs),
+    /// Rank report of the smoother's window information matrix.
+    Hessian(hessian::HessianArgs),
 }
 
 /// Runs one parsed command line.
 pub fn run(cli: Cli) -> CliResult {
     match cli.command {
-        Command::Compare { out } => {
-            let _ = out;
-            Err("compare: not built yet".into())
-        }
         Command::Simulate(args) => simulate::run(args),
         Command::Run(args) => run::run(&args),
+        Command::Hessian(args) => hessian::run(args),
     }
 }

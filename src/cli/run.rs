@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use vicalib_filter::{run_msckf_with_progress, MsckfConfig};
 use vicalib_shared::dataset::{read_dataset, Dataset};
 use vicalib_shared::estimate::{evaluate, output::write_run_output, RunHistory};
+use vicalib_smoother::{run_smoother, SmootherConfig};
 
 /// The estimators `run` can select.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -28,17 +29,19 @@ pub struct RunArgs {
     /// Output directory.
     #[arg(long)]
     pub out: PathBuf,
-    /// TOML file; its `[msckf]` table overrides the filter's defaults (other tables are left to the
-    /// other commands).
+    /// TOML file; its `[msckf]` and `[smoother]` tables override the estimators' defaults.
     #[arg(long)]
     pub config: Option<PathBuf>,
 }
 
 /// The part of a config file that `run` reads.
 #[derive(serde::Deserialize, Default)]
+#[serde(deny_unknown_fields)]
 struct RunConfig {
     #[serde(default)]
     msckf: MsckfConfig,
+    #[serde(default)]
+    smoother: SmootherConfig,
 }
 
 pub fn run(args: &RunArgs) -> CliResult {
@@ -46,7 +49,9 @@ pub fn run(args: &RunArgs) -> CliResult {
     let dataset = read_dataset(&args.data).map_err(|e| e.to_string())?;
     let history = match args.estimator {
         Estimator::Msckf => run_with_progress_bar(&dataset, &config.msckf)?,
-        Estimator::Smoother => return Err("run: the smoother is not wired into `run` yet".into()),
+        Estimator::Smoother => {
+            run_smoother(&dataset, &config.smoother).map_err(|e| e.to_string())?
+        }
     };
     let evaluation = dataset.sensor.calibration_truth.and_then(|truth| {
         evaluate(
@@ -142,8 +147,12 @@ mod tests {
         assert!(summary["final_calibration_error"]["rotation_deg"].is_number());
 
         let toml = dir.path().join("run.toml");
-        std::fs::write(&toml, "[msckf]\nfej = false\n[simulation]\nanything = 1\n").unwrap();
+        std::fs::write(&toml, "[msckf]\nfej = false\n[smoother]\nwindow = 6\n").unwrap();
         run(&args(Some(toml.clone()))).unwrap();
+        // Nothing a user gave is silently dropped: a table `run` does not read is an error.
+        std::fs::write(&toml, "[msckf]\nfej = false\n[simulation]\nanything = 1\n").unwrap();
+        let error = run(&args(Some(toml.clone()))).unwrap_err();
+        assert!(error.contains("simulation"), "{error}");
         std::fs::write(&toml, "[msckf]\nwindw = 3\n").unwrap();
         let error = run(&args(Some(toml))).unwrap_err();
         assert!(error.contains("windw") && !error.contains('\n'), "{error}");

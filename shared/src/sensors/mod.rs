@@ -7,6 +7,7 @@ pub mod global_pose;
 pub mod inverse_depth;
 pub mod observation;
 pub mod pose;
+pub mod time_shift;
 
 #[cfg(test)]
 mod test_support;
@@ -23,3 +24,4 @@ pub use inverse_depth::{
 };
 pub use observation::{observe, MeasurementKind, Observation};
 pub use pose::ImuPose;
+pub use time_shift::{shifted_pose, ShiftedPose};

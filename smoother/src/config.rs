@@ -1,0 +1,142 @@
+//! Settings of the smoother (`[smoother]` in a `--config` file); every field has a default.
+
+use serde::{Deserialize, Serialize};
+use vicalib_shared::estimate::EstimatedBlocks;
+
+/// Settings of the sliding-window smoother.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SmootherConfig {
+    /// Keyframes in the window during a solve (one keyframe per camera frame). Default 11.
+    pub window: usize,
+    /// Gauss-Newton iterations per window, at most. Default 5.
+    pub max_iterations: usize,
+    /// Stop when an accepted step lowers the cost (half the whitened squared residuals, prior
+    /// included) by less than this. Default 1e-2.
+    pub cost_tolerance: f64,
+    /// Initial Levenberg-Marquardt damping (Marquardt: times the Hessian diagonal). Small, because
+    /// the window has directions far weaker than its diagonal suggests (position and yaw, held by the
+    /// prior only), along which a diagonal damping would crawl. Default 1e-9.
+    pub initial_damping: f64,
+    /// Huber threshold of the feature measurements, in sigmas of the whitened residual; `None` for
+    /// least squares. Default `None`.
+    pub huber: Option<f64>,
+    /// Observations a feature needs before it enters the solve. Default 3.
+    pub min_observations: usize,
+    /// Depth (m) a new feature starts from before its structure-only refinement. Default 5.
+    pub initial_depth: f64,
+    /// Re-integrate an IMU factor when the gyro (rad/s) or accelerometer (m/s^2) bias of its first
+    /// keyframe moved this far from the biases it was integrated with. Defaults 1e-3 and 1e-2.
+    pub rebias_gyro: f64,
+    pub rebias_accel: f64,
+    /// Which calibration blocks are estimated (the others stay at the initial guess).
+    pub estimate: EstimatedBlocks,
+    /// Optional bounds on `p_CI` and `t_d`.
+    pub bounds: CalibrationBounds,
+    /// 1-sigma of the prior on the first keyframe.
+    pub initial_state_sigma: StateSigma,
+}
+
+impl Default for SmootherConfig {
+    fn default() -> Self {
+        Self {
+            window: 11,
+            max_iterations: 5,
+            cost_tolerance: 1e-2,
+            initial_damping: 1e-9,
+            huber: None,
+            min_observations: 3,
+            initial_depth: 5.0,
+            rebias_gyro: 1e-3,
+            rebias_accel: 1e-2,
+            estimate: EstimatedBlocks::default(),
+            bounds: CalibrationBounds::default(),
+            initial_state_sigma: StateSigma::default(),
+        }
+    }
+}
+
+/// Closed intervals `[lower, upper]` the calibration must stay in; `None` for no bound.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CalibrationBounds {
+    /// Per axis `[lower, upper]` of `p_CI` (m).
+    pub p_ci: Option<[[f64; 2]; 3]>,
+    /// `[lower, upper]` of `t_d` (s).
+    pub t_d: Option<[f64; 2]>,
+}
+
+/// 1-sigma of the prior on the first keyframe's state (per axis).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct StateSigma {
+    /// Orientation (rad).
+    pub theta: f64,
+    /// Gyroscope bias (rad/s).
+    pub b_g: f64,
+    /// Velocity (m/s).
+    pub v: f64,
+    /// Accelerometer bias (m/s^2).
+    pub b_a: f64,
+    /// Position (m).
+    pub p: f64,
+}
+
+impl Default for StateSigma {
+    fn default() -> Self {
+        Self {
+            theta: 1e-3,
+            b_g: 1e-2,
+            v: 1e-2,
+            b_a: 1e-1,
+            p: 1e-3,
+        }
+    }
+}
+
+impl SmootherConfig {
+    /// Checks the values a run cannot work with.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.window < 2 {
+            return Err(format!(
+                "smoother window must be at least 2, got {}",
+                self.window
+            ));
+        }
+        if self.max_iterations == 0 {
+            return Err("smoother max_iterations must be at least 1".into());
+        }
+        if self.min_observations < 2 {
+            return Err("smoother min_observations must be at least 2".into());
+        }
+        let positive = [
+            ("initial_depth", self.initial_depth),
+            ("initial_damping", self.initial_damping),
+            ("cost_tolerance", self.cost_tolerance),
+            ("initial_state_sigma.theta", self.initial_state_sigma.theta),
+            ("initial_state_sigma.b_g", self.initial_state_sigma.b_g),
+            ("initial_state_sigma.v", self.initial_state_sigma.v),
+            ("initial_state_sigma.b_a", self.initial_state_sigma.b_a),
+            ("initial_state_sigma.p", self.initial_state_sigma.p),
+        ];
+        for (name, value) in positive {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(format!("smoother {name} must be positive, got {value}"));
+            }
+        }
+        let intervals = self
+            .bounds
+            .p_ci
+            .iter()
+            .flatten()
+            .chain(self.bounds.t_d.iter());
+        for [lower, upper] in intervals {
+            if !(lower.is_finite() && upper.is_finite() && lower <= upper) {
+                return Err(format!(
+                    "smoother bound [{lower}, {upper}] is not an interval"
+                ));
+            }
+        }
+        Ok(())
+    }
+}

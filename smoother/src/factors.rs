@@ -1,0 +1,161 @@
+//! The smoother's factors, each a thin wrapper of a shared model: whitening, the robust loss and the
+//! chain rule onto the window's states. No model is restated here.
+//!
+//! Residuals are `prediction - measurement` (IMU factor: its own residual), Jacobians are those of
+//! the residual with respect to the solver's corrections, costs are `r^T W r / 2` (Huber: see
+//! [`robust`]).
+
+use crate::window::{GlobalPoseLink, Keyframe};
+use nalgebra::{Matrix3, Matrix3x6, SMatrix, Vector3, Vector6};
+use vicalib_shared::dataset::{GlobalPoseConfig, SensorConfig};
+use vicalib_shared::imu::{propagate, ImuError, ImuNoise, ImuSample};
+use vicalib_shared::sensors::{
+    global_pose_residual, inverse_depth_measurement, ImuPose, MeasurementKind, PinholeRadtan,
+    PoseAtMeasurement,
+};
+use vicalib_shared::state::{index, Calibration};
+
+/// What the feature factor needs to know of the sensor.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct FeatureModel {
+    pub kind: MeasurementKind,
+    pub camera: PinholeRadtan,
+    /// `1 / sigma` per measurement row, zero on the padding rows.
+    pub whitening: Vector3<f64>,
+    /// Huber threshold on the whitened residual norm.
+    pub huber: Option<f64>,
+}
+
+impl FeatureModel {
+    pub(crate) fn new(sensor: &SensorConfig, huber: Option<f64>) -> Self {
+        let camera = &sensor.camera;
+        let sigmas = camera.measurement.stack(
+            camera.range_sigma,
+            &nalgebra::Vector2::repeat(camera.pixel_sigma),
+        );
+        let whitening = Vector3::from_fn(|i, _| {
+            if i < camera.measurement.dim() {
+                1.0 / sigmas[i]
+            } else {
+                0.0
+            }
+        });
+        Self {
+            kind: camera.measurement,
+            camera: camera.model,
+            whitening,
+            huber,
+        }
+    }
+}
+
+/// The Huber loss of a whitened residual of squared norm `e2`: the cost `rho / 2` and the weight
+/// `sqrt(w)` that scales residual and Jacobian (iteratively reweighted least squares):
+/// `rho = e^2`, `w = 1` for `e <= k`; `rho = 2 k e - k^2`, `w = k / e` beyond.
+pub(crate) fn robust(e2: f64, huber: Option<f64>) -> (f64, f64) {
+    match huber {
+        Some(k) if e2 > k * k => {
+            let e = e2.sqrt();
+            (0.5 * (2.0 * k * e - k * k), (k / e).sqrt())
+        }
+        _ => (0.5 * e2, 1.0),
+    }
+}
+
+/// A whitened feature observation: residual and Jacobians on the measuring pose `[theta, p_GI]`,
+/// the anchor pose, the extrinsics `[theta_c, p_CI]` and the inverse depth (3 rows, zero-padded).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct ObservationLinearization {
+    pub residual: Vector3<f64>,
+    pub cost: f64,
+    pub measuring: Matrix3x6<f64>,
+    pub anchor: Matrix3x6<f64>,
+    pub extrinsic: Matrix3x6<f64>,
+    pub feature: Matrix3<f64>,
+}
+
+/// `[a | b]`, 3x6.
+fn side_by_side(a: &Matrix3<f64>, b: &Matrix3<f64>) -> Matrix3x6<f64> {
+    let mut m = Matrix3x6::zeros();
+    m.fixed_columns_mut::<3>(0).copy_from(a);
+    m.fixed_columns_mut::<3>(3).copy_from(b);
+    m
+}
+
+/// The observation `z` of the inverse-depth feature `params` anchored at `anchor`, from `pose`
+/// (both at their measurement times): the shared [`inverse_depth_measurement`], whitened and
+/// robustified. `None` when the model rejects the point (behind a camera, `rho <= 0`).
+pub(crate) fn observation(
+    model: &FeatureModel,
+    calibration: &Calibration,
+    pose: &PoseAtMeasurement,
+    anchor: &PoseAtMeasurement,
+    params: &Vector3<f64>,
+    z: &Vector3<f64>,
+) -> Option<ObservationLinearization> {
+    let anchor_pose = ImuPose {
+        r_ig: anchor.r_ig,
+        p_gi: anchor.p_gi,
+    };
+    let m = inverse_depth_measurement(
+        model.kind,
+        &model.camera,
+        pose,
+        calibration,
+        &anchor_pose,
+        params,
+    )?;
+    let w = Matrix3::from_diagonal(&model.whitening);
+    let r = w * (m.observation.z - z);
+    let (cost, scale) = robust(r.norm_squared(), model.huber);
+    let w = w * scale;
+    let j = &m.jacobians;
+    Some(ObservationLinearization {
+        residual: r * scale,
+        cost,
+        measuring: w * side_by_side(&j.theta, &j.p_gi),
+        anchor: w * side_by_side(&m.anchor_theta, &m.anchor_p_gi),
+        extrinsic: w * side_by_side(&j.theta_c, &j.p_ci),
+        feature: w * m.inverse_depth,
+    })
+}
+
+/// A global pose measurement against the keyframe before it, whose state is propagated to the
+/// measurement time with the shared IMU propagation: residual `r`, its Jacobian on the keyframe
+/// (`-H Phi` on the pose rows), and the information `W`.
+pub(crate) struct GlobalPoseLinearization {
+    pub residual: Vector6<f64>,
+    pub jacobian: SMatrix<f64, 6, 15>,
+    pub information: Vector6<f64>,
+}
+
+pub(crate) fn global_pose(
+    link: &GlobalPoseLink,
+    keyframe: &Keyframe,
+    imu: &[ImuSample],
+    noise: &ImuNoise,
+    config: &GlobalPoseConfig,
+) -> Result<GlobalPoseLinearization, ImuError> {
+    let propagated = propagate(&keyframe.state, imu, keyframe.t, link.t, noise)?;
+    let predicted = ImuPose {
+        r_ig: propagated.state.r_ig,
+        p_gi: propagated.state.p_gi,
+    };
+    let g = global_pose_residual(&link.measured, &predicted);
+    let mut pose_rows = SMatrix::<f64, 6, 15>::zeros();
+    pose_rows
+        .fixed_rows_mut::<3>(0)
+        .copy_from(&propagated.phi.fixed_rows::<3>(index::THETA));
+    pose_rows
+        .fixed_rows_mut::<3>(3)
+        .copy_from(&propagated.phi.fixed_rows::<3>(index::P));
+    let (it, ip) = (
+        1.0 / (config.sigma_theta * config.sigma_theta),
+        1.0 / (config.sigma_p * config.sigma_p),
+    );
+    Ok(GlobalPoseLinearization {
+        residual: g.residual,
+        jacobian: -g.jacobian * pose_rows,
+        information: Vector6::new(it, it, it, ip, ip, ip),
+    })
+}

@@ -1,0 +1,101 @@
+//! Marginalization of the oldest keyframe into the linear prior.
+//!
+//! The factors of the oldest keyframe (its IMU factor, its global poses, the prior) and of the
+//! features anchored there (every sighting of those segments: they leave with their anchor) are
+//! linearized at the current estimates; the features are eliminated as in the solve and the
+//! keyframe by the Schur complement `H_rr - H_rm H_mm^-1 H_mr`, `b_r - H_rm H_mm^-1 b_m`. The result
+//! becomes the new prior over the blocks it touches, each at its first-estimate linearization point
+//! (kept from the old prior, else the current estimate): [`Prior::from_quadratic`].
+
+use crate::linear::Cholesky;
+use crate::normal_equations::{linearize, Context, FeatureSet, Scope};
+use crate::prior::{Prior, PriorBlock};
+use crate::window::{Window, CALIBRATION_DIM, KEYFRAME_DIM};
+use crate::SmootherError;
+use nalgebra::{DMatrix, DVector};
+
+/// Marginalizes the oldest keyframe of `window` (which must hold at least two).
+pub(crate) fn marginalize_oldest(
+    context: &Context,
+    window: &mut Window,
+) -> Result<(), SmootherError> {
+    let oldest = window.keyframes[0].id;
+    let system = linearize(context, window, Scope::Oldest, FeatureSet::Conditioned)?;
+    let (n, m) = (system.h.nrows(), KEYFRAME_DIM);
+    let h_mm = system.h.view((0, 0), (m, m)).into_owned();
+    let h_rm = system.h.view((m, 0), (n - m, m)).into_owned();
+    let chol = Cholesky::regularized(&h_mm).ok_or(SmootherError::Singular)?;
+    let mut h_mm_inv_h_mr = h_rm.transpose();
+    chol.solve_in_place(&mut h_mm_inv_h_mr);
+    let h = system.h.view((m, m), (n - m, n - m)) - &h_rm * &h_mm_inv_h_mr;
+    let g = system.b.rows(m, n - m) - h_mm_inv_h_mr.transpose() * system.b.rows(0, m);
+
+    remove_oldest(window, oldest);
+    let old = &window.prior;
+    let lin_of_keyframe = |id: u64, current| {
+        old.blocks
+            .iter()
+            .find_map(|b| match b {
+                PriorBlock::Keyframe { id: k, lin } if *k == id => Some(*lin),
+                _ => None,
+            })
+            .unwrap_or(current)
+    };
+    let mut blocks = Vec::new();
+    let mut indices = Vec::new();
+    for (i, k) in window.keyframes.iter().enumerate() {
+        let o = KEYFRAME_DIM * i;
+        if h.view((o, o), (KEYFRAME_DIM, KEYFRAME_DIM))
+            .iter()
+            .any(|v| *v != 0.0)
+        {
+            blocks.push(PriorBlock::Keyframe {
+                id: k.id,
+                lin: lin_of_keyframe(k.id, k.state),
+            });
+            indices.extend(o..o + KEYFRAME_DIM);
+        }
+    }
+    let calibration_lin = old
+        .blocks
+        .iter()
+        .find_map(|b| match b {
+            PriorBlock::Calibration { lin } => Some(*lin),
+            _ => None,
+        })
+        .unwrap_or(window.calibration);
+    blocks.push(PriorBlock::Calibration {
+        lin: calibration_lin,
+    });
+    let o = window.calibration_offset();
+    indices.extend(o..o + CALIBRATION_DIM);
+    let h = DMatrix::from_fn(indices.len(), indices.len(), |i, j| {
+        0.5 * (h[(indices[i], indices[j])] + h[(indices[j], indices[i])])
+    });
+    let g = DVector::from_fn(indices.len(), |i, _| g[indices[i]]);
+    window.prior = Prior::from_quadratic(blocks, window, h, g);
+    Ok(())
+}
+
+/// Drops keyframe `oldest` and everything tied to it: its IMU factor, global poses and the feature
+/// segments anchored there (their tracks start a new segment at the next sighting).
+fn remove_oldest(window: &mut Window, oldest: u64) {
+    window.keyframes.remove(0);
+    if !window.imu_factors.is_empty() {
+        window.imu_factors.remove(0);
+    }
+    window.global_poses.retain(|l| l.keyframe != oldest);
+    let leaving: Vec<u64> = window
+        .features
+        .iter()
+        .filter(|(_, f)| f.anchor == oldest)
+        .map(|(k, _)| *k)
+        .collect();
+    for key in leaving {
+        if let Some(f) = window.features.remove(&key) {
+            if window.tracks.get(&f.track) == Some(&key) {
+                window.tracks.remove(&f.track);
+            }
+        }
+    }
+}

@@ -1,0 +1,243 @@
+//! The marginalization prior: a quadratic in the errors of some window states about fixed
+//! linearization points.
+//!
+//! With `delta` the stacked errors `x [-] x_lin` of its blocks (rotation `rotation_error`, the rest
+//! differences), the prior's cost is `delta^T g + delta^T H delta / 2`. Each block keeps the
+//! linearization point it had when it first entered the prior (first-estimate linearization): later
+//! marginalizations fold new information in at the same points, so the prior's Jacobian never moves.
+//!
+//! The quadratic is kept in the form of a linearized residual, `|r + J delta|^2 / 2`: marginalization
+//! hands over a symmetric `H` and `g` whose round-off (and whose information along unobservable
+//! directions, which should be zero) can make `H` slightly indefinite, with `g` pulling along a
+//! direction of no curvature, and the solver would run off along it. So `H` is cut to its
+//! eigenvalues above [`KEPT_EIGENVALUE`] times the largest, and `g` projected onto their span
+//! (`H = V S V^T`, `J = S^1/2 V^T`, `r = S^-1/2 V^T g`, as VINS-Mono does): the prior's cost is never
+//! negative and never unbounded.
+//!
+//! In the solver's coordinates (a correction `eps` of the current estimate, [`ImuState::perturbed`])
+//! `delta = delta_0 + D eps` to first order, `D = diag(Jr^-1(delta_theta), I)` per block (rotation
+//! first in both block kinds): from `Exp(-delta) R_lin = Exp(-eps) Exp(-delta_0) R_lin` and
+//! `Log(Exp(a) Exp(b)) = b + Jl^-1(b) a`, `Jl^-1(-v) = Jr^-1(v)`. So the prior adds `D^T H D` to the
+//! Hessian and `D^T (H delta_0 + g)` to the gradient.
+
+use crate::config::StateSigma;
+use crate::linear::symmetric_eigen;
+use crate::window::{Window, CALIBRATION_DIM, KEYFRAME_DIM};
+use nalgebra::{DMatrix, DVector};
+use vicalib_shared::dataset::CalibrationPrior;
+use vicalib_shared::geometry::{right_jacobian, right_jacobian_inv, rotation_error, Mat3, Vec3};
+use vicalib_shared::state::{index, Calibration, ImuState};
+
+/// A block of the prior and its linearization point.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) enum PriorBlock {
+    Keyframe { id: u64, lin: ImuState },
+    Calibration { lin: Calibration },
+}
+
+impl PriorBlock {
+    /// Offset of this block in the window's error state; `None` for a keyframe not in the window.
+    pub(crate) fn window_offset(&self, window: &Window) -> Option<usize> {
+        match self {
+            Self::Keyframe { id, .. } => window.position(*id).map(|i| KEYFRAME_DIM * i),
+            Self::Calibration { .. } => Some(window.calibration_offset()),
+        }
+    }
+
+    /// `x [-] x_lin` for the current estimate in `window` (rotation first).
+    pub(crate) fn difference(&self, window: &Window) -> Option<DVector<f64>> {
+        match self {
+            Self::Keyframe { id, lin } => {
+                let x = &window.keyframes[window.position(*id)?].state;
+                let mut d = DVector::zeros(KEYFRAME_DIM);
+                let blocks = [
+                    (index::THETA, rotation_error(&x.r_ig, &lin.r_ig)),
+                    (index::BG, x.b_g - lin.b_g),
+                    (index::V, x.v_gi - lin.v_gi),
+                    (index::BA, x.b_a - lin.b_a),
+                    (index::P, x.p_gi - lin.p_gi),
+                ];
+                for (o, v) in blocks {
+                    d.fixed_rows_mut::<3>(o).copy_from(&v);
+                }
+                Some(d)
+            }
+            Self::Calibration { lin } => {
+                let c = &window.calibration;
+                let mut d = DVector::zeros(CALIBRATION_DIM);
+                d.fixed_rows_mut::<3>(0)
+                    .copy_from(&rotation_error(&c.r_ci, &lin.r_ci));
+                d.fixed_rows_mut::<3>(3).copy_from(&(c.p_ci - lin.p_ci));
+                d[6] = c.t_d - lin.t_d;
+                Some(d)
+            }
+        }
+    }
+}
+
+/// Eigenvalues of the prior's Hessian below this fraction of the largest are dropped (module docs).
+const KEPT_EIGENVALUE: f64 = 1e-12;
+
+/// The rotation part of a block difference.
+fn rotation_of(delta: &DVector<f64>) -> Vec3 {
+    Vec3::new(delta[0], delta[1], delta[2])
+}
+
+/// `M <- B^T M B` for `B` the identity except the 3x3 block `r` at rows/columns `o..o+3`.
+pub(crate) fn congruence_3x3(m: &mut DMatrix<f64>, o: usize, r: &Mat3) {
+    let rows = r.transpose() * m.fixed_rows::<3>(o);
+    m.fixed_rows_mut::<3>(o).copy_from(&rows);
+    let cols = m.fixed_columns::<3>(o) * r;
+    m.fixed_columns_mut::<3>(o).copy_from(&cols);
+}
+
+/// The prior: its blocks (in order), Hessian `h = J^T J`, gradient `g = J^T r` and cost
+/// `r^T r / 2` at the linearization points.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct Prior {
+    pub blocks: Vec<PriorBlock>,
+    pub h: DMatrix<f64>,
+    pub g: DVector<f64>,
+    pub c: f64,
+}
+
+/// The prior evaluated at the current estimates.
+pub(crate) struct PriorTerms {
+    /// Per block: its offset in the window and in the prior.
+    pub offsets: Vec<(usize, usize, usize)>,
+    pub cost: f64,
+    /// `D^T H D` and `D^T (H delta_0 + g)` in prior order.
+    pub hessian: DMatrix<f64>,
+    pub gradient: DVector<f64>,
+}
+
+impl Prior {
+    /// The prior of a run's start: the first keyframe `id` at `state` with 1-sigma `sigma`, the
+    /// calibration at its initial guess with its sigmas. `g = 0`: the prior is centred there.
+    pub(crate) fn initial(
+        id: u64,
+        state: &ImuState,
+        sigma: &StateSigma,
+        calibration: &CalibrationPrior,
+    ) -> Self {
+        let mut diagonal = DVector::zeros(KEYFRAME_DIM + CALIBRATION_DIM);
+        let sigmas = [
+            (index::THETA, sigma.theta),
+            (index::BG, sigma.b_g),
+            (index::V, sigma.v),
+            (index::BA, sigma.b_a),
+            (index::P, sigma.p),
+            (KEYFRAME_DIM, calibration.sigma_theta),
+            (KEYFRAME_DIM + 3, calibration.sigma_p),
+        ];
+        for (o, s) in sigmas {
+            diagonal.fixed_rows_mut::<3>(o).fill(1.0 / (s * s));
+        }
+        diagonal[KEYFRAME_DIM + 6] = 1.0 / (calibration.sigma_t_d * calibration.sigma_t_d);
+        Self {
+            blocks: vec![
+                PriorBlock::Keyframe { id, lin: *state },
+                PriorBlock::Calibration {
+                    lin: calibration.guess,
+                },
+            ],
+            h: DMatrix::from_diagonal(&diagonal),
+            g: DVector::zeros(KEYFRAME_DIM + CALIBRATION_DIM),
+            c: 0.0,
+        }
+    }
+
+    /// The prior's cost at the current estimates, and (with `jacobians`) its Hessian and gradient in
+    /// the solver's coordinates. Blocks whose keyframe left the window cannot occur: marginalization
+    /// removes them.
+    pub(crate) fn evaluate(&self, window: &Window, jacobians: bool) -> PriorTerms {
+        let mut delta = DVector::zeros(self.g.len());
+        let mut offsets = Vec::with_capacity(self.blocks.len());
+        let mut rotations = Vec::with_capacity(self.blocks.len());
+        let mut o = 0;
+        for block in &self.blocks {
+            let d = block
+                .difference(window)
+                .expect("prior blocks are window states");
+            let w = block
+                .window_offset(window)
+                .expect("prior blocks are window states");
+            delta.rows_mut(o, d.len()).copy_from(&d);
+            rotations.push((o, right_jacobian_inv(&rotation_of(&d))));
+            offsets.push((w, o, d.len()));
+            o += d.len();
+        }
+        let h_delta = &self.h * &delta;
+        let cost = self.c + delta.dot(&self.g) + 0.5 * delta.dot(&h_delta);
+        let (mut hessian, mut gradient) = (DMatrix::zeros(0, 0), DVector::zeros(0));
+        if jacobians {
+            hessian = self.h.clone();
+            gradient = h_delta + &self.g;
+            for (o, r) in &rotations {
+                congruence_3x3(&mut hessian, *o, r);
+                let rows = r.transpose() * gradient.fixed_rows::<3>(*o);
+                gradient.fixed_rows_mut::<3>(*o).copy_from(&rows);
+            }
+        }
+        PriorTerms {
+            offsets,
+            cost,
+            hessian,
+            gradient,
+        }
+    }
+
+    /// A prior from a quadratic `eps^T g + eps^T H eps / 2` in the solver's coordinates at the current
+    /// estimates of `blocks` (whose `lin` fields are the linearization points to keep): with
+    /// `eps = E (delta - delta_0)`, `E = D^-1 = diag(Jr(delta_theta), I)`, it is
+    /// `H' = E^T H E`, `g' = E^T (g - H E delta_0)` (plus a constant).
+    pub(crate) fn from_quadratic(
+        blocks: Vec<PriorBlock>,
+        window: &Window,
+        mut h: DMatrix<f64>,
+        g: DVector<f64>,
+    ) -> Self {
+        let mut e_delta = DVector::zeros(g.len());
+        let mut rotations = Vec::with_capacity(blocks.len());
+        let mut o = 0;
+        for block in &blocks {
+            let d = block
+                .difference(window)
+                .expect("prior blocks are window states");
+            let e = right_jacobian(&rotation_of(&d));
+            let mut ed = d.clone();
+            ed.fixed_rows_mut::<3>(0).copy_from(&(e * rotation_of(&d)));
+            e_delta.rows_mut(o, d.len()).copy_from(&ed);
+            rotations.push((o, e));
+            o += d.len();
+        }
+        let mut g = g - &h * e_delta;
+        for (o, e) in &rotations {
+            congruence_3x3(&mut h, *o, e);
+            let rows = e.transpose() * g.fixed_rows::<3>(*o);
+            g.fixed_rows_mut::<3>(*o).copy_from(&rows);
+        }
+        let (h, g, c) = residual_form(&h, &g);
+        Self { blocks, h, g, c }
+    }
+}
+
+/// The quadratic `g^T d + d^T H d / 2` as `|r + J d|^2 / 2`: `H` cut to its significant eigenvalues,
+/// `g` projected onto their span (module docs). Returns `(J^T J, J^T r, r^T r / 2)`.
+fn residual_form(h: &DMatrix<f64>, g: &DVector<f64>) -> (DMatrix<f64>, DVector<f64>, f64) {
+    let n = h.nrows();
+    let symmetric = 0.5 * (h + h.transpose());
+    let Some((values, vectors)) = symmetric_eigen(&symmetric) else {
+        return (DMatrix::zeros(n, n), DVector::zeros(n), 0.0);
+    };
+    let largest = values.iter().copied().fold(0.0, f64::max);
+    let kept: Vec<usize> = (0..n)
+        .filter(|&i| values[i] > KEPT_EIGENVALUE * largest)
+        .collect();
+    let v = DMatrix::from_fn(n, kept.len(), |i, k| vectors[(i, kept[k])]);
+    let s = DVector::from_fn(kept.len(), |k, _| values[kept[k]]);
+    let vg = v.transpose() * g;
+    let c = 0.5 * vg.iter().zip(s.iter()).map(|(a, s)| a * a / s).sum::<f64>();
+    let h = &v * DMatrix::from_diagonal(&s) * v.transpose();
+    (h, &v * vg, c)
+}

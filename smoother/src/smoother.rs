@@ -1,0 +1,287 @@
+//! The smoother over a dataset, one camera frame at a time: add a keyframe, solve the window, report
+//! the newest keyframe, marginalize the oldest when the window is full.
+
+use crate::config::SmootherConfig;
+use crate::factors::FeatureModel;
+use crate::features::{activate, add_sightings};
+use crate::initial::initial_state;
+use crate::inspection::{inspect, HessianReport};
+use crate::linear::Cholesky;
+use crate::marginalization::marginalize_oldest;
+use crate::normal_equations::{linearize, Context, FeatureSet, NormalEquations, Scope};
+use crate::prior::Prior;
+use crate::solver::{fixed_indices, hold_fixed, solve, SolveReport};
+use crate::window::{GlobalPoseLink, Keyframe, Window, KEYFRAME_DIM};
+use crate::SmootherError;
+use nalgebra::DMatrix;
+use std::collections::BTreeMap;
+use vicalib_shared::dataset::{Dataset, Frame};
+use vicalib_shared::estimate::{CalibrationCovariance, EstimateSample, PoseCovariance};
+use vicalib_shared::imu::{interpolate, propagate, ImuFactor, Preintegrated};
+use vicalib_shared::sensors::ImuPose;
+use vicalib_shared::state::{index, Calibration};
+
+/// Keyframes closer than this in IMU time (s) are not added (a frame too close to the last).
+const MIN_KEYFRAME_GAP: f64 = 1e-4;
+
+/// A sliding-window smoother over one dataset.
+#[derive(Clone, Debug)]
+pub struct Smoother<'a> {
+    dataset: &'a Dataset,
+    config: SmootherConfig,
+    pub(crate) context: Context<'a>,
+    pub(crate) window: Option<Window>,
+    /// Next global pose not yet tied to a keyframe.
+    next_global: usize,
+    next_keyframe: u64,
+    /// Normal equations at the estimates of the last solve.
+    last: Option<NormalEquations>,
+}
+
+impl<'a> Smoother<'a> {
+    /// A smoother for `dataset`; fails on an invalid configuration.
+    pub fn new(dataset: &'a Dataset, config: &SmootherConfig) -> Result<Self, SmootherError> {
+        config.validate().map_err(SmootherError::Config)?;
+        let sensor = &dataset.sensor;
+        Ok(Self {
+            dataset,
+            config: config.clone(),
+            context: Context {
+                imu: &dataset.imu,
+                noise: sensor.imu.noise,
+                features: FeatureModel::new(sensor, config.huber),
+                global_pose: sensor.global_pose,
+            },
+            window: None,
+            next_global: 0,
+            next_keyframe: 0,
+            last: None,
+        })
+    }
+
+    /// Adds the keyframe of `frame` (at IMU time `stamp - t_d_hat`) with its IMU factor, global poses
+    /// and feature sightings. Returns `false` (and adds nothing) when that time is outside the IMU
+    /// samples or not after the newest keyframe.
+    pub fn add_frame(&mut self, frame: &Frame) -> Result<bool, SmootherError> {
+        let imu = self.context.imu;
+        let t_d = self
+            .window
+            .as_ref()
+            .map_or(self.dataset.sensor.calibration_initial.guess.t_d, |w| {
+                w.calibration.t_d
+            });
+        let t = frame.stamp - t_d;
+        let Ok(sample) = interpolate(imu, t) else {
+            return Ok(false);
+        };
+        let id = self.next_keyframe;
+        match &mut self.window {
+            None => {
+                let state = initial_state(self.dataset, t)?;
+                let initial = &self.dataset.sensor.calibration_initial;
+                self.window = Some(Window {
+                    keyframes: Vec::new(),
+                    imu_factors: Vec::new(),
+                    global_poses: Vec::new(),
+                    features: BTreeMap::new(),
+                    tracks: BTreeMap::new(),
+                    calibration: initial.guess,
+                    prior: Prior::initial(id, &state, &self.config.initial_state_sigma, initial),
+                    next_feature: 0,
+                });
+                self.push_keyframe(frame, t, sample.w, state);
+                self.next_global = self.dataset.global_poses.partition_point(|g| g.t < t);
+            }
+            Some(window) => {
+                let Some(newest) = window.keyframes.last() else {
+                    return Ok(false);
+                };
+                if t < newest.t + MIN_KEYFRAME_GAP {
+                    return Ok(false);
+                }
+                let noise = &self.context.noise;
+                let s = &newest.state;
+                let state = propagate(s, imu, newest.t, t, noise)?.state;
+                let pre = Preintegrated::new(imu, newest.t, t, &s.b_g, &s.b_a, noise)?;
+                window.imu_factors.push(ImuFactor::new(pre, noise)?);
+                let from = newest.id;
+                let globals = &self.dataset.global_poses;
+                while self.next_global < globals.len() && globals[self.next_global].t < t {
+                    let g = &globals[self.next_global];
+                    window.global_poses.push(GlobalPoseLink {
+                        keyframe: from,
+                        t: g.t,
+                        measured: ImuPose {
+                            r_ig: g.r_ig,
+                            p_gi: g.p_gi,
+                        },
+                    });
+                    self.next_global += 1;
+                }
+                self.push_keyframe(frame, t, sample.w, state);
+            }
+        }
+        Ok(true)
+    }
+
+    fn push_keyframe(
+        &mut self,
+        frame: &Frame,
+        t: f64,
+        w_m: vicalib_shared::geometry::Vec3,
+        state: vicalib_shared::state::ImuState,
+    ) {
+        let id = self.next_keyframe;
+        self.next_keyframe += 1;
+        let Some(window) = self.window.as_mut() else {
+            return;
+        };
+        window.keyframes.push(Keyframe {
+            id,
+            stamp: frame.stamp,
+            t,
+            t_d_lin: window.calibration.t_d,
+            w_m,
+            state,
+        });
+        add_sightings(
+            &self.context,
+            window,
+            id,
+            &frame.observations,
+            self.config.initial_depth,
+        );
+        activate(&self.context, window, self.config.min_observations);
+    }
+
+    /// Solves the window (Levenberg-Marquardt, [`crate::solver`]).
+    pub fn solve(&mut self) -> Result<SolveReport, SmootherError> {
+        let window = self.window.as_mut().ok_or(SmootherError::NoFrames)?;
+        let (report, system) = solve(&self.context, window, &self.config)?;
+        self.last = Some(system);
+        Ok(report)
+    }
+
+    /// Marginalizes the oldest keyframe once the window holds `config.window` keyframes.
+    pub fn marginalize_if_full(&mut self) -> Result<(), SmootherError> {
+        if let Some(window) = self.window.as_mut() {
+            if window.keyframes.len() >= self.config.window {
+                marginalize_oldest(&self.context, window)?;
+                self.last = None;
+            }
+        }
+        Ok(())
+    }
+
+    /// One frame: add it, solve, take the estimate, marginalize. `None` for a skipped frame.
+    pub fn step(&mut self, frame: &Frame) -> Result<Option<EstimateSample>, SmootherError> {
+        if !self.add_frame(frame)? {
+            return Ok(None);
+        }
+        self.solve()?;
+        let sample = self.estimate()?;
+        self.marginalize_if_full()?;
+        Ok(sample)
+    }
+
+    /// The current calibration estimate (`None` before the first keyframe).
+    pub fn calibration(&self) -> Option<Calibration> {
+        self.window.as_ref().map(|w| w.calibration)
+    }
+
+    /// Keyframes in the window.
+    pub fn window_len(&self) -> usize {
+        self.window.as_ref().map_or(0, |w| w.keyframes.len())
+    }
+
+    /// The newest keyframe with its pose and calibration covariance: blocks of the inverse of the
+    /// reduced Hessian of the last solve (prior included; fixed calibration blocks have zero
+    /// covariance). `None` before a solve.
+    pub fn estimate(&self) -> Result<Option<EstimateSample>, SmootherError> {
+        let (Some(window), Some(system)) = (&self.window, &self.last) else {
+            return Ok(None);
+        };
+        let Some(newest) = window.keyframes.last() else {
+            return Ok(None);
+        };
+        let fixed = fixed_indices(window, &self.config);
+        let mut h = system.h.clone();
+        let mut b = system.b.clone();
+        hold_fixed(&mut h, &mut b, &fixed);
+        let chol = Cholesky::regularized(&h).ok_or(SmootherError::Singular)?;
+        let k = KEYFRAME_DIM * (window.keyframes.len() - 1);
+        let c = window.calibration_offset();
+        let wanted: Vec<usize> = (k + index::THETA..k + index::THETA + 3)
+            .chain(k + index::P..k + index::P + 3)
+            .chain(c..c + 7)
+            .collect();
+        let mut columns = DMatrix::zeros(h.nrows(), wanted.len());
+        for (j, &i) in wanted.iter().enumerate() {
+            columns[(i, j)] = 1.0;
+        }
+        chol.solve_in_place(&mut columns);
+        let block = |i: usize, j: usize| {
+            if fixed.contains(&wanted[i]) || fixed.contains(&wanted[j]) {
+                0.0
+            } else {
+                0.5 * (columns[(wanted[i], j)] + columns[(wanted[j], i)])
+            }
+        };
+        Ok(Some(EstimateSample {
+            stamp: newest.stamp,
+            t: newest.t,
+            imu: newest.state,
+            pose_covariance: PoseCovariance::from_fn(block),
+            calibration: window.calibration,
+            calibration_covariance: CalibrationCovariance::from_fn(|i, j| block(i + 6, j + 6)),
+        }))
+    }
+
+    /// The window's information matrix (features eliminated), window layout: keyframes oldest first
+    /// in MODEL order, then `[theta_c, p_CI, t_d]`; with or without the marginalization prior.
+    pub fn information(&self, prior: bool) -> Result<Option<DMatrix<f64>>, SmootherError> {
+        let Some(window) = &self.window else {
+            return Ok(None);
+        };
+        let system = linearize(
+            &self.context,
+            window,
+            Scope::Window { prior },
+            FeatureSet::Conditioned,
+        )?;
+        Ok(Some(system.h))
+    }
+
+    /// The gradient `J^T W r` of the window's cost at the current estimates (features eliminated).
+    pub fn gradient(&self) -> Result<Option<nalgebra::DVector<f64>>, SmootherError> {
+        let Some(window) = &self.window else {
+            return Ok(None);
+        };
+        let scope = Scope::Window { prior: true };
+        Ok(Some(
+            linearize(&self.context, window, scope, FeatureSet::Conditioned)?.b,
+        ))
+    }
+
+    /// The inspection of the window's information with and without the prior
+    /// ([`crate::inspection`]). `None` before the first keyframe.
+    pub fn inspect(&self) -> Result<Option<HessianReport>, SmootherError> {
+        let (Some(with), Some(without)) = (self.information(true)?, self.information(false)?)
+        else {
+            return Ok(None);
+        };
+        let Some(window) = &self.window else {
+            return Ok(None);
+        };
+        let c = window.calibration_offset();
+        let (Some(with_prior), Some(measurements_only)) = (inspect(&with, c), inspect(&without, c))
+        else {
+            return Err(SmootherError::Singular);
+        };
+        Ok(Some(HessianReport {
+            keyframes: window.keyframes.len(),
+            with_prior,
+            measurements_only,
+        }))
+    }
+}
