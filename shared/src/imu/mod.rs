@@ -3,19 +3,24 @@
 //! Measurement model (MODEL.md): `w_m = w_I + b_g + n_g`, `a_m = R_IG (a_G + g_G) + b_a + n_a`.
 //!
 //! One integration kernel serves both estimators:
-//! - [`ImuIncrement`]: the motion between two samples in the body frame at the first, its bias
-//!   Jacobians and its error map [`ErrorStep`] (the integration scheme is documented there);
+//! - [`ImuIncrement`]: the motion over a piece of one sample interval in the body frame at its start,
+//!   its bias Jacobians and its error map [`ErrorStep`] (the scheme is documented in `kernel.rs`);
 //! - [`propagate`]: the filter's mean, `Phi` and `Q_d` between two times, in {G};
 //! - [`Preintegrated`] and [`ImuFactor`]: the smoother's preintegrated measurement and the residual,
 //!   covariance and Jacobians linking two states.
 //!
-//! **Sub-intervals.** Between two times `t_a <= t_b` the samples (sorted, strictly increasing times)
-//! are cut at every sample strictly inside `(t_a, t_b)`; the ends use samples [`interpolate`]d
-//! linearly at `t_a` and `t_b`, so neither needs to be a sample time (e.g. a clone at
-//! `stamp - t_d`). Times outside the samples are errors ([`ImuError`]).
+//! **Pieces.** Between two times `t_a <= t_b` the samples (sorted, strictly increasing times) are cut
+//! into pieces at every sample strictly inside `(t_a, t_b)`; the ends need not be sample times (e.g. a
+//! clone at `stamp - t_d`). Within each sample interval the readings are the quadratic through the
+//! interval's two samples and the sample before them, which the interval's pieces, the ends and
+//! [`interpolate`] all evaluate (third-order integration). **Keep one sample before the interval
+//! holding `t_a` in the slice** (two samples at or before `t_a`): without it the first interval falls
+//! back to linear readings, which is less accurate and gives other numbers than a longer slice would.
+//! Times outside the samples are errors ([`ImuError`]).
 
 mod error;
 mod factor;
+mod interpolant;
 mod kernel;
 mod preintegration;
 mod propagation;

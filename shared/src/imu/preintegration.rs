@@ -1,21 +1,21 @@
 //! On-manifold preintegration between two keyframe times (the smoother's route).
 //!
 //! Forster, Carlone, Dellaert, Scaramuzza, "On-Manifold Preintegration for Real-Time Visual-Inertial
-//! Odometry", T-RO 2017. The kernel increments of the sub-intervals of `[t_i, t_j]` (cut as the
-//! [module docs](super) say, interpolated ends) are composed in the body frame `I_i` with
+//! Odometry", T-RO 2017. The kernel increments of the pieces of `[t_i, t_j]` (cut as the
+//! [module docs](super) say, ends inside sample intervals) are composed in the body frame `I_i` with
 //! [`ImuIncrement::then`]; the result is again an increment: `delta_r = R_{I_i I_j}`, `delta_v`,
 //! `delta_p` (gravity-free), `dt`, and the bias Jacobians at the linearization biases.
 //!
 //! Noise: `[dphi, dv, dp]` with `delta_r_true = delta_r Exp(dphi)`, additive on `delta_v`, `delta_p`.
 //! This right perturbation is the MODEL.md local error: with `R_GI(t_j) = R_GI(t_i) delta_r`, a state
-//! error `theta` at `t_j` is `dphi`. Each sub-interval's white noise enters through the input map of
+//! error `theta` at `t_j` is `dphi`. Each piece's white noise enters through the input map of
 //! [`ImuIncrement::error_step`] taken at the accumulated `delta_r`, exactly as the filter's `Q_d` does
 //! at `R_GI`; so the covariance equals the `[theta, v, p]` block of `Q_d` mapped by `R_GI(t_i)`
 //! (with the bias random walks left out: `Q_d` couples them into the motion, Forster's factor keeps
 //! them on separate bias rows, see [`ImuFactor`](super::ImuFactor)).
 
 use super::kernel::{white_noise_covariance, ImuIncrement, Matrix9};
-use super::samples::for_each_interval;
+use super::samples::for_each_piece;
 use super::{ImuError, ImuNoise, ImuSample};
 use crate::geometry::{exp_so3, Rot3, Vec3};
 
@@ -47,6 +47,10 @@ pub struct BiasCorrected {
 impl Preintegrated {
     /// Integrates the sorted `samples` over `[t_i, t_j]` (`t_i <= t_j`, both within the samples) with
     /// biases `b_g`, `b_a`; `noise` gives the covariance.
+    ///
+    /// **Keep one sample before the interval holding `t_i`** in `samples` (two samples at or before
+    /// `t_i`), as for [`propagate`](super::propagate), which this integration then matches exactly:
+    /// without it the first interval is integrated with linear readings.
     pub fn new(
         samples: &[ImuSample],
         t_i: f64,
@@ -57,8 +61,8 @@ impl Preintegrated {
     ) -> Result<Self, ImuError> {
         let mut delta = ImuIncrement::identity();
         let mut covariance = Matrix9::zeros();
-        for_each_interval(samples, t_i, t_j, |s0, s1| {
-            let next = ImuIncrement::new(s0, s1, b_g, b_a);
+        for_each_piece(samples, t_i, t_j, |model, t0, t1| {
+            let next = ImuIncrement::over(model, t0, t1, b_g, b_a);
             let step = next.error_step(&delta.delta_r);
             covariance = step.transition * covariance * step.transition.transpose()
                 + step.input * white_noise_covariance(noise, next.dt) * step.input.transpose();

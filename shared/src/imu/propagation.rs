@@ -1,7 +1,7 @@
 //! Mean and error-state propagation of the IMU state between two arbitrary times (the filter's route).
 //!
-//! Per sub-interval (cut as the [module docs](super) say) the kernel increment with the state's
-//! biases (constant in the mean) is applied in {G}:
+//! Per piece (cut as the [module docs](super) say) the kernel increment with the state's biases
+//! (constant in the mean) is applied in {G}:
 //!
 //! ```text
 //! R_IG(t1) = dR^T R_IG(t0),   v1 = v0 - g h + R_GI(t0) dv,   p1 = p0 + v0 h - g h^2/2 + R_GI(t0) dp
@@ -15,8 +15,8 @@
 //!
 //! # Process noise (discretization)
 //!
-//! Per sub-interval of length `h`, four independent discrete noises:
-//! - white rate and specific-force noise, constant over the interval with covariance `sigma^2 / h`
+//! Per piece of length `h`, four independent discrete noises:
+//! - white rate and specific-force noise, constant over the piece with covariance `sigma^2 / h`
 //!   ([`white_noise_covariance`]); each acts like a bias error, so it enters through the bias Jacobians
 //!   (`input` of the error step);
 //! - bias random walks `b(t1) = b(t0) + w`, `cov(w) = sigma_w^2 h I`, taken as a linear ramp within the
@@ -27,7 +27,7 @@
 //! `int Phi G Qc G^T Phi^T` to `O(h^2)` relative (tested by quadrature).
 
 use super::kernel::{white_noise_covariance, ErrorStep, ImuIncrement};
-use super::samples::for_each_interval;
+use super::samples::for_each_piece;
 use super::{ImuError, ImuNoise, ImuSample, GRAVITY};
 use crate::geometry::renormalize;
 use crate::state::{index, ImuState};
@@ -53,7 +53,14 @@ pub struct Propagation {
 }
 
 /// Propagates `state` (valid at `t_a`) to `t_b >= t_a` through the sorted `samples`, which must cover
-/// `[t_a, t_b]`; the ends need not be sample times (measurements are interpolated there).
+/// `[t_a, t_b]`; the ends need not be sample times (the readings' interpolant is evaluated there).
+///
+/// **Keep one sample before the interval holding `t_a`** in `samples` (two samples at or before
+/// `t_a`): the readings of each sample interval are the quadratic through its two samples and the one
+/// before (third order, [`ImuIncrement`]); without that sample the first interval is integrated with
+/// linear readings (a local error of `O(h^3)` instead of `O(h^4)`, and other numbers than a longer
+/// slice gives). Propagating `[t_a, t_m]` then `[t_m, t_b]` through the same slice gives the mean and
+/// `Phi` of `[t_a, t_b]` (up to rounding) for any `t_m`.
 ///
 /// Returns an error when the interval is invalid, outside the samples, or crosses unsorted samples.
 /// Fixed-size matrices only: no heap allocation.
@@ -69,17 +76,21 @@ pub fn propagate(
         phi: Matrix15::identity(),
         q_d: Matrix15::zeros(),
     };
-    for_each_interval(samples, t_a, t_b, |s0, s1| out.advance(s0, s1, noise))?;
+    for_each_piece(samples, t_a, t_b, |model, t0, t1| {
+        out.advance(
+            &ImuIncrement::over(model, t0, t1, &out.state.b_g, &out.state.b_a),
+            noise,
+        );
+    })?;
     out.state.r_ig = renormalize(&out.state.r_ig);
     out.q_d = 0.5 * (out.q_d + out.q_d.transpose());
     Ok(out)
 }
 
 impl Propagation {
-    /// Applies one sub-interval `[s0.t, s1.t]` to the mean, `phi` and `q_d`.
-    fn advance(&mut self, s0: &ImuSample, s1: &ImuSample, noise: &ImuNoise) {
+    /// Applies the increment `inc` of one piece (at the state's biases) to the mean, `phi` and `q_d`.
+    fn advance(&mut self, inc: &ImuIncrement, noise: &ImuNoise) {
         let x = &mut self.state;
-        let inc = ImuIncrement::new(s0, s1, &x.b_g, &x.b_a);
         let r_gi = x.r_ig.inverse();
         let step = inc.error_step(&r_gi);
         let phi = transition(&step);
@@ -95,7 +106,7 @@ impl Propagation {
     }
 }
 
-/// The 15x15 transition of one sub-interval: the error step on `[theta, v, p]`, biases constant.
+/// The 15x15 transition of one piece: the error step on `[theta, v, p]`, biases constant.
 fn transition(step: &ErrorStep) -> Matrix15 {
     let mut phi = Matrix15::identity();
     for (r, &row) in NAVIGATION.iter().enumerate() {
@@ -111,7 +122,7 @@ fn transition(step: &ErrorStep) -> Matrix15 {
     phi
 }
 
-/// The 15x12 map of the discrete noises `[n_g, n_a, w_g, w_a]` of one sub-interval (module docs).
+/// The 15x12 map of the discrete noises `[n_g, n_a, w_g, w_a]` of one piece (module docs).
 fn noise_input(step: &ErrorStep) -> SMatrix<f64, 15, 12> {
     let mut g = SMatrix::<f64, 15, 12>::zeros();
     for (r, &row) in NAVIGATION.iter().enumerate() {
@@ -129,7 +140,7 @@ fn noise_input(step: &ErrorStep) -> SMatrix<f64, 15, 12> {
     g
 }
 
-/// Variances of `[n_g, n_a, w_g, w_a]` over a sub-interval of length `h`.
+/// Variances of `[n_g, n_a, w_g, w_a]` over a piece of length `h`.
 fn noise_variances(noise: &ImuNoise, h: f64) -> SVector<f64, 12> {
     let white = white_noise_covariance(noise, h).diagonal();
     let walk_g = noise.gyro_random_walk.powi(2) * h;
@@ -145,6 +156,7 @@ fn noise_variances(noise: &ImuNoise, h: f64) -> SVector<f64, 12> {
 mod tests {
     use super::*;
     use crate::geometry::{exp_so3, right_jacobian, rotation_error, Rot3, Vec3};
+    use crate::imu::interpolate;
     use crate::imu::test_support::{
         numeric_jacobian, proptest_config, random_samples, random_state, relative_error, rng,
         state_error, strong_noise,
@@ -197,19 +209,15 @@ mod tests {
     }
 
     /// The test trajectory: rate up to ~0.5 rad/s, angular acceleration up to ~0.45 rad/s^2,
-    /// acceleration up to ~1.6 m/s^2, orientation up to ~45 deg from the start.
-    ///
-    /// It starts without angular acceleration on purpose. Linearly interpolated samples integrate the
-    /// rate by the trapezoidal rule, whose error telescopes over the intervals to
-    /// `h^2/12 (w'(t) - w'(t_a))`: a tilt `h^2/12 w'(t_a)` fixed at the start, which gravity turns into
-    /// `g t^2/2 h^2/12 |w'(t_a)|`, 2.7 mm after 60 s at 400 Hz for `|w'(t_a)| = 0.3 rad/s^2` (measured
-    /// with phases 0.4 and 2.0 here). No two-sample scheme can remove it; the rest of the motion costs
-    /// 0.6 mm here.
+    /// acceleration up to ~1.6 m/s^2, orientation up to ~45 deg from the start. It starts with an
+    /// angular acceleration of ~0.3 rad/s^2, which linearly interpolated readings (a second-order
+    /// scheme) turn into a fixed tilt `h^2/12 w'(t_a)` and 2.7 mm of position error after 60 s at
+    /// 400 Hz.
     fn test_trajectory() -> AnalyticTrajectory {
         AnalyticTrajectory {
             phi: Sinusoids(vec![
-                (Vec3::new(0.3, -0.25, 0.4), 0.5, 0.0),
-                (Vec3::new(0.1, 0.15, -0.08), 1.3, 0.0),
+                (Vec3::new(0.3, -0.25, 0.4), 0.5, 0.4),
+                (Vec3::new(0.1, 0.15, -0.08), 1.3, 2.0),
             ]),
             position: Sinusoids(vec![
                 (Vec3::new(2.0, 1.5, 0.5), 0.4, 0.3),
@@ -238,19 +246,27 @@ mod tests {
     }
 
     #[test]
-    fn noise_free_integration_of_a_minute_at_400_hz_stays_within_a_millimetre() {
+    fn noise_free_integration_is_third_order_and_within_a_millimetre_after_a_minute_at_400_hz() {
         let trajectory = test_trajectory();
-        let (position, angle) = noise_free_errors(&trajectory, 400.0);
+        let [coarse, middle, fine] =
+            [200.0, 400.0, 800.0].map(|rate| noise_free_errors(&trajectory, rate));
+        let (position, angle) = middle;
         assert!(position < 1e-3, "position error {position:e} m");
         assert!(angle.to_degrees() < 1e-2, "orientation error {angle:e} rad");
-        // What remains is the O(h^2) error of linearly interpolated measurements: half the rate,
-        // four times the error.
-        let (position_200, _) = noise_free_errors(&trajectory, 200.0);
-        let ratio = position_200 / position;
-        assert!(
-            (3.5..4.5).contains(&ratio),
-            "200 Hz / 400 Hz error ratio {ratio}"
-        );
+        // The readings' quadratic interpolation error, O(h^3), is all that remains: halving the
+        // period divides both errors by 8 (by 4 with linear readings).
+        for (larger, smaller) in [(coarse, middle), (middle, fine)] {
+            for (what, ratio) in [
+                ("position", larger.0 / smaller.0),
+                ("orientation", larger.1 / smaller.1),
+            ] {
+                let order = ratio.log2();
+                assert!(
+                    (order - 3.0).abs() < 0.05,
+                    "{what}: order {order} (errors {larger:?}, {smaller:?})"
+                );
+            }
+        }
     }
 
     /// A random state, random smooth samples on [0, 0.06] s and an interval with partial ends.
@@ -295,7 +311,7 @@ mod tests {
     }
 
     /// `int_{t_a}^{t_b} Phi(t_b, s) G(s) Qc G(s)^T Phi(t_b, s)^T ds` by 3-point Gauss-Legendre on each
-    /// sub-interval (the integrand is smooth inside one).
+    /// piece (the integrand is smooth inside one).
     fn quadrature_of_process_noise(
         state: &ImuState,
         samples: &[ImuSample],
@@ -315,7 +331,7 @@ mod tests {
         );
         let qc = SMatrix::<f64, 12, 12>::from_diagonal(&qc);
         let mut pieces = Vec::new();
-        for_each_interval(samples, t_a, t_b, |s0, s1| pieces.push((s0.t, s1.t))).unwrap();
+        for_each_piece(samples, t_a, t_b, |_, t0, t1| pieces.push((t0, t1))).unwrap();
         let node = (0.6f64).sqrt();
         let mut total = Matrix15::zeros();
         for (t0, t1) in pieces {
@@ -372,17 +388,64 @@ mod tests {
     }
 
     #[test]
-    fn propagation_splits_at_a_sample_time() {
+    fn propagation_splits_at_any_time() {
         let (state, samples, t_a, t_b) = random_scenario(11);
         let noise = strong_noise();
-        let t_m = samples[10].t;
         let whole = propagate(&state, &samples, t_a, t_b, &noise).unwrap();
-        let first = propagate(&state, &samples, t_a, t_m, &noise).unwrap();
-        let second = propagate(&first.state, &samples, t_m, t_b, &noise).unwrap();
-        assert!(state_error(&second.state, &whole.state).norm() < 1e-12);
-        assert!(relative_error(&(second.phi * first.phi), &whole.phi) < 1e-12);
-        let q = second.phi * first.q_d * second.phi.transpose() + second.q_d;
-        assert!(relative_error(&q, &whole.q_d) < 1e-12);
+        let split = |t_m: f64| {
+            let first = propagate(&state, &samples, t_a, t_m, &noise).unwrap();
+            let second = propagate(&first.state, &samples, t_m, t_b, &noise).unwrap();
+            assert!(
+                state_error(&second.state, &whole.state).norm() < 1e-12,
+                "at {t_m}"
+            );
+            assert!(
+                relative_error(&(second.phi * first.phi), &whole.phi) < 1e-12,
+                "at {t_m}"
+            );
+            second.phi * first.q_d * second.phi.transpose() + second.q_d
+        };
+        // Inside a sample interval both halves evaluate the same interpolant, so the mean and Phi
+        // compose exactly; Q_d holds the white noise constant over each piece, so it composes exactly
+        // only at sample times (within an interval it agrees to higher order in the piece length).
+        split(0.5 * (samples[10].t + samples[11].t));
+        assert!(relative_error(&split(samples[10].t), &whole.q_d) < 1e-12);
+    }
+
+    #[test]
+    fn a_slice_needs_one_sample_before_the_interval_holding_t_a() {
+        let (state, samples, t_a, t_b) = random_scenario(12);
+        let noise = strong_noise();
+        let whole = propagate(&state, &samples, t_a, t_b, &noise).unwrap();
+        let holding = samples.partition_point(|s| s.t <= t_a) - 1;
+        assert!(holding >= 1);
+        let kept = propagate(&state, &samples[holding - 1..], t_a, t_b, &noise).unwrap();
+        assert_eq!(kept, whole);
+        // Without it the first interval falls back to linear readings: close, but not the same.
+        let short = propagate(&state, &samples[holding..], t_a, t_b, &noise).unwrap();
+        let difference = state_error(&short.state, &whole.state).norm();
+        assert!(difference > 1e-12 && difference < 1e-6, "{difference:e}");
+    }
+
+    #[test]
+    fn the_rate_at_the_end_of_a_propagation_is_the_interpolated_rate() {
+        // What time-offset Jacobians rely on: d R_GI(t_b) / dt_b = R_GI [interpolate(t_b).w - b_g]x.
+        let (state, samples, t_a, t_b) = random_scenario(13);
+        let noise = ImuNoise::default();
+        let end = |t: f64| {
+            propagate(&state, &samples, t_a, t, &noise)
+                .unwrap()
+                .state
+                .r_ig
+        };
+        let step = 1e-6;
+        let rate = rotation_error(&end(t_b + step), &end(t_b - step)) / (2.0 * step);
+        let expected = interpolate(&samples, t_b).unwrap().w - state.b_g;
+        assert!(
+            (rate - expected).norm() < 1e-6 * expected.norm(),
+            "{:e}",
+            (rate - expected).norm() / expected.norm()
+        );
     }
 
     #[test]

@@ -1,74 +1,89 @@
-//! Reading a sorted IMU sample slice at arbitrary times: linear interpolation between samples and
-//! the cutting of an interval into sub-intervals (rules in the [module docs](super)).
+//! Reading a sorted IMU sample slice at arbitrary times: the interpolant of the sample interval around
+//! a time, and the cutting of an interval into pieces (rules in the [module docs](super)).
 
+use super::interpolant::Interpolant;
 use super::{ImuError, ImuSample};
 use std::cmp::Ordering;
 
-/// The sample at time `t`, linearly interpolated between the two samples around it (the sample itself
-/// when `t` is a sample time).
+/// The readings at time `t` as the integration kernel models them: the quadratic through the two
+/// samples around `t` and the one before them (linear between the first two samples of the slice);
+/// the sample itself when `t` is a sample time.
+///
+/// The rate `w` is exactly the one [`propagate`](super::propagate) integrates (plus the gyroscope
+/// bias). The kernel interpolates the specific force in the fixed frame of the interval's start;
+/// `a` here is the same quadratic through the body-frame readings, which agrees with it to `O(h^3)`.
 ///
 /// `samples` must be sorted by time; `t` must lie within `[samples[0].t, samples[last].t]`.
 pub fn interpolate(samples: &[ImuSample], t: f64) -> Result<ImuSample, ImuError> {
-    let (first, last) = match (samples.first(), samples.last()) {
-        (Some(f), Some(l)) => (f.t, l.t),
-        _ => return Err(ImuError::NoSamples),
-    };
-    let out_of_range = ImuError::OutOfRange { t, first, last };
-    // Number of samples at or before t (false for every sample when t is NaN).
-    let after = samples.partition_point(|s| s.t <= t);
-    if after == 0 {
-        return Err(out_of_range);
+    check_range(samples, t)?;
+    // The last sample at or before t (one exists: t is within range).
+    let k = samples.partition_point(|s| s.t <= t).saturating_sub(1);
+    if samples[k].t == t {
+        return Ok(samples[k]);
     }
-    let before = &samples[after - 1];
-    if before.t == t {
-        return Ok(*before);
-    }
-    let Some(next) = samples.get(after) else {
-        return Err(out_of_range);
-    };
-    if !is_later(next, before) {
-        return Err(ImuError::UnsortedSamples { index: after });
-    }
-    let lambda = (t - before.t) / (next.t - before.t);
-    Ok(ImuSample {
-        t,
-        w: before.w.lerp(&next.w, lambda),
-        a: before.a.lerp(&next.a, lambda),
-    })
+    Ok(interpolant(samples, k)?.sample_at(t))
 }
 
-/// Calls `f(start, end)` for each consecutive sub-interval of `[t_a, t_b]`, in time order: from the
-/// sample interpolated at `t_a`, through every sample strictly inside, to the sample interpolated at
-/// `t_b`. No call when `t_a == t_b`. Every sub-interval has a positive length.
-pub(crate) fn for_each_interval(
+/// Calls `f(interpolant, t0, t1)` for each consecutive piece `[t0, t1]` of `[t_a, t_b]`, in time
+/// order, with the interpolant of the sample interval holding the piece: the interval around `t_a`
+/// from `t_a` (which need not be a sample time), every interval inside whole, and the interval
+/// around `t_b` up to `t_b`. No call when `t_a == t_b`. Every piece has a positive length.
+pub(crate) fn for_each_piece(
     samples: &[ImuSample],
     t_a: f64,
     t_b: f64,
-    mut f: impl FnMut(&ImuSample, &ImuSample),
+    mut f: impl FnMut(&Interpolant, f64, f64),
 ) -> Result<(), ImuError> {
     if !(t_a.is_finite() && t_b.is_finite() && t_a <= t_b) {
         return Err(ImuError::InvalidInterval { t_a, t_b });
     }
-    let start = interpolate(samples, t_a)?;
-    let end = interpolate(samples, t_b)?;
-    let first_inside = samples.partition_point(|s| s.t <= t_a);
-    let mut previous = start;
-    for (offset, sample) in samples[first_inside..].iter().enumerate() {
-        if sample.t >= t_b {
-            break;
+    check_range(samples, t_a)?;
+    check_range(samples, t_b)?;
+    // The interval [samples[k].t, samples[k + 1].t] holding t_a (k >= 0: t_a is within range).
+    let mut k = samples.partition_point(|s| s.t <= t_a).saturating_sub(1);
+    let mut t0 = t_a;
+    while t0 < t_b {
+        let model = interpolant(samples, k)?;
+        let t1 = t_b.min(samples[k + 1].t);
+        if t1 <= t0 {
+            return Err(ImuError::UnsortedSamples { index: k + 1 });
         }
-        if !is_later(sample, &previous) {
-            return Err(ImuError::UnsortedSamples {
-                index: first_inside + offset,
-            });
-        }
-        f(&previous, sample);
-        previous = *sample;
-    }
-    if t_b > previous.t {
-        f(&previous, &end);
+        f(&model, t0, t1);
+        (t0, k) = (t1, k + 1);
     }
     Ok(())
+}
+
+/// The interpolant of the interval `[samples[k].t, samples[k + 1].t]`, with `samples[k - 1]` when
+/// the slice has it; an error unless these times increase strictly (or `k + 1` is past the end).
+fn interpolant(samples: &[ImuSample], k: usize) -> Result<Interpolant, ImuError> {
+    let (start, end) = match (samples.get(k), samples.get(k + 1)) {
+        (Some(start), Some(end)) => (start, end),
+        _ => return Err(ImuError::UnsortedSamples { index: k }),
+    };
+    if !is_later(end, start) {
+        return Err(ImuError::UnsortedSamples { index: k + 1 });
+    }
+    let previous = match k.checked_sub(1).map(|i| &samples[i]) {
+        Some(previous) if !is_later(start, previous) => {
+            return Err(ImuError::UnsortedSamples { index: k })
+        }
+        previous => previous,
+    };
+    Ok(Interpolant::new(previous, start, end))
+}
+
+/// `Ok` when `t` lies within the samples' time span (false for NaN).
+fn check_range(samples: &[ImuSample], t: f64) -> Result<(), ImuError> {
+    let (first, last) = match (samples.first(), samples.last()) {
+        (Some(f), Some(l)) => (f.t, l.t),
+        _ => return Err(ImuError::NoSamples),
+    };
+    if first <= t && t <= last {
+        Ok(())
+    } else {
+        Err(ImuError::OutOfRange { t, first, last })
+    }
 }
 
 /// Whether `a` comes strictly after `b` (false when either time is NaN).
@@ -91,20 +106,36 @@ mod tests {
 
     fn intervals(samples: &[ImuSample], t_a: f64, t_b: f64) -> Result<Vec<(f64, f64)>, ImuError> {
         let mut out = Vec::new();
-        for_each_interval(samples, t_a, t_b, |s0, s1| out.push((s0.t, s1.t)))?;
+        for_each_piece(samples, t_a, t_b, |_, t0, t1| out.push((t0, t1)))?;
         Ok(out)
     }
 
+    /// Readings on the quadratic `x(t) = 1 + 2 t - 3 t^2` per component (scaled).
+    fn on_quadratic(t: f64) -> ImuSample {
+        let x = 1.0 + 2.0 * t - 3.0 * t * t;
+        ImuSample {
+            t,
+            w: Vec3::new(x, 2.0 * x, -x),
+            a: Vec3::new(1.0, x, 3.0 * x),
+        }
+    }
+
     #[test]
-    fn interpolation_is_linear_and_exact_at_sample_times() {
-        let s = [sample(0.0, 1.0), sample(0.5, 2.0), sample(1.0, 4.0)];
-        let mid = interpolate(&s, 0.75).unwrap();
-        assert_eq!(mid.t, 0.75);
-        assert!((mid.w - Vec3::new(3.0, 6.0, -3.0)).norm() < 1e-15);
-        assert!((mid.a - Vec3::new(1.0, 3.0, 9.0)).norm() < 1e-15);
-        assert_eq!(interpolate(&s, 0.5).unwrap(), s[1]);
-        assert_eq!(interpolate(&s, 1.0).unwrap(), s[2]);
-        assert_eq!(interpolate(&s, 0.0).unwrap(), s[0]);
+    fn interpolation_is_quadratic_after_the_first_interval_and_exact_at_sample_times() {
+        let s = [0.0, 0.3, 0.5, 1.0].map(on_quadratic);
+        for t in [0.31, 0.45, 0.5, 0.77, 0.99] {
+            let (got, want) = (interpolate(&s, t).unwrap(), on_quadratic(t));
+            assert_eq!(got.t, t);
+            assert!((got.w - want.w).norm() < 1e-14, "{t}");
+            assert!((got.a - want.a).norm() < 1e-14, "{t}");
+        }
+        // The first interval has no sample before it: the line through its two samples.
+        let mid = interpolate(&s, 0.2).unwrap();
+        let line = s[0].w.lerp(&s[1].w, 0.2 / 0.3);
+        assert!((mid.w - line).norm() < 1e-15);
+        for sample in &s {
+            assert_eq!(interpolate(&s, sample.t).unwrap(), *sample);
+        }
     }
 
     #[test]
@@ -130,7 +161,7 @@ mod tests {
     }
 
     #[test]
-    fn intervals_cut_at_inner_samples_with_interpolated_ends() {
+    fn pieces_cut_at_inner_samples_with_ends_anywhere() {
         let s: Vec<_> = (0..5).map(|k| sample(0.1 * k as f64, k as f64)).collect();
         let (t1, t2, t3) = (s[1].t, s[2].t, s[3].t);
         assert_eq!(
@@ -141,10 +172,23 @@ mod tests {
         assert_eq!(intervals(&s, t1, t3).unwrap(), vec![(t1, t2), (t2, t3)]);
         assert_eq!(intervals(&s, 0.12, 0.18).unwrap(), vec![(0.12, 0.18)]);
         assert_eq!(intervals(&s, 0.2, 0.2).unwrap(), vec![]);
+        // Each piece gets its sample interval's nodes: the sample before it, when there is one.
+        let mut nodes = Vec::new();
+        for_each_piece(&s, 0.05, 0.35, |model, _, _| {
+            nodes.push(model.nodes().iter().map(|n| n.t).collect::<Vec<_>>());
+        })
+        .unwrap();
+        let expected = [
+            vec![0.0, t1],
+            vec![0.0, t1, t2],
+            vec![t1, t2, t3],
+            vec![t2, t3, s[4].t],
+        ];
+        assert_eq!(nodes, expected);
     }
 
     #[test]
-    fn unsorted_samples_inside_the_interval_are_errors() {
+    fn unsorted_samples_inside_the_interval_or_just_before_are_errors() {
         let s = [
             sample(0.0, 0.0),
             sample(0.2, 0.0),
@@ -163,6 +207,17 @@ mod tests {
         ];
         assert_eq!(
             intervals(&twice, 0.0, 0.3),
+            Err(ImuError::UnsortedSamples { index: 2 })
+        );
+        // The sample before the interval is checked too.
+        let behind = [
+            sample(0.1, 0.0),
+            sample(0.26, 0.0),
+            sample(0.25, 0.0),
+            sample(0.3, 0.0),
+        ];
+        assert_eq!(
+            interpolate(&behind, 0.27),
             Err(ImuError::UnsortedSamples { index: 2 })
         );
     }

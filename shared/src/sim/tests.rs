@@ -329,19 +329,20 @@ fn dead_reckoning_errors(rate_hz: f64) -> (f64, f64) {
 
 #[test]
 fn noise_free_imu_integrates_back_onto_the_ground_truth() {
-    // Ties trajectory, simulator and IMU kernel together. What remains is the kernel's second-order
-    // truncation of the kinematic acceleration (imu/kernel.rs), about 3 mm after 60 s at 400 Hz: it
-    // shrinks as h^2, which an error of the simulated data (a sign, a time shift) would not.
+    // Ties trajectory, simulator and IMU kernel together, at the requirement: 60 s of `random` at the
+    // default 400 Hz within 1 mm and 0.01 deg. What remains is the kernel's third-order truncation
+    // (imu/kernel.rs), about 14 um and 1e-7 deg: it shrinks as h^3, which an error of the simulated
+    // data (a sign, a time shift) would not.
     let (p_400, theta_400) = dead_reckoning_errors(400.0);
-    let (p_1000, theta_1000) = dead_reckoning_errors(1000.0);
+    assert!(p_400 < 1e-3, "position off by {p_400} m at 400 Hz");
     assert!(
-        theta_400 < 0.01 && theta_1000 < 0.01,
-        "{theta_400} deg, {theta_1000} deg"
+        theta_400 < 0.01,
+        "orientation off by {theta_400} deg at 400 Hz"
     );
-    assert!(p_1000 < 1e-3, "position off by {p_1000} m at 1000 Hz");
-    let order = (p_400 / p_1000).ln() / 2.5f64.ln();
+    let (p_200, _) = dead_reckoning_errors(200.0);
+    let order = (p_200 / p_400).log2();
     assert!(
-        (order - 2.0).abs() < 0.05,
-        "convergence order {order} ({p_400} m at 400 Hz)"
+        (order - 3.0).abs() < 0.05,
+        "convergence order {order} ({p_200} m at 200 Hz, {p_400} m at 400 Hz)"
     );
 }
