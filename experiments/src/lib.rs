@@ -2,8 +2,11 @@
 
 pub mod aggregate;
 pub mod job;
+pub mod pipeline;
 pub mod plots;
+pub mod prediction;
 pub mod result;
 pub mod runner;
 pub mod scenario;
+pub mod study;
 pub mod tables;

@@ -4,8 +4,12 @@
 //! The matrix is the reduced one (features eliminated by the Schur complement, which keeps the
 //! nullspace's projection on the remaining states), in the window layout: keyframes in MODEL order
 //! `[theta, b_g, v, b_a, p]`, then `[theta_c, p_CI, t_d]`. Its units are mixed (rad, m, s), so it is
-//! first scaled to unit diagonal, `Hs = D^-1/2 H D^-1/2`: the rank is decided on `Hs`, and a
-//! block's nullspace rank does not depend on the (diagonal) scaling.
+//! first scaled, `Hs = D^-1/2 H D^-1/2` with `D` the diagonal of a reference information of full
+//! rank: the rank is decided on `Hs`, and a block's nullspace rank does not depend on the (diagonal)
+//! scaling. For the measurement information the reference is the same window with its prior
+//! ([`inspect_relative_to`]), never the matrix itself: a coordinate the measurements do not see at
+//! all has a diagonal of round-off (`p_CI` along the axis of a one-axis rotation: 4e-25 next to
+//! 1e5), and scaling it to 1 would make its round-off column look like information.
 
 use crate::linear::symmetric_eigen;
 use nalgebra::{DMatrix, DVector};
@@ -78,11 +82,22 @@ const BLOCKS: [(&str, usize, usize); 3] = [
     ("time_offset", 6, 1),
 ];
 
-/// Analyses `h` (window layout, calibration at `calibration`). `None` if the eigensolver fails.
+/// Analyses a full-rank `h` (window layout, calibration at `calibration`), scaled by its own
+/// diagonal. `None` if the eigensolver fails.
 pub fn inspect(h: &DMatrix<f64>, calibration: usize) -> Option<Spectrum> {
+    inspect_relative_to(h, h, calibration)
+}
+
+/// Analyses `h` scaled by the diagonal of `reference` (same layout, full rank; module docs).
+/// `None` if the eigensolver fails.
+pub fn inspect_relative_to(
+    h: &DMatrix<f64>,
+    reference: &DMatrix<f64>,
+    calibration: usize,
+) -> Option<Spectrum> {
     let n = h.nrows();
     let scale = DVector::from_fn(n, |i, _| {
-        let d = h[(i, i)];
+        let d = reference[(i, i)];
         if d > 0.0 {
             1.0 / d.sqrt()
         } else {
@@ -171,15 +186,17 @@ fn marginal_information(
 #[cfg(test)]
 mod tests {
     //! The window's calibration nullspace (measurement information only) at the true states of
-    //! noise-free simulations, against the paper's Table I (MODEL.md): random motion leaves no
-    //! calibration direction unobservable; one-axis rotation leaves `p_CI` along the axis; circular
-    //! planar motion (constant `w_I`, `v_I`) adds `N_td`, which moves `theta_c`, `p_CI` and `t_d`.
+    //! noise-free simulations, against the paper's Table I (MODEL.md), as measured: random motion
+    //! leaves no calibration direction unobservable; pure translation leaves `p_CI`; one-axis
+    //! rotation leaves `p_CI` along the axis; circular planar motion (constant `w_I`, `v_I`) leaves
+    //! `t_d`, and more of the extrinsics than the table says (see its test).
 
     use super::*;
     use crate::initial::initial_state;
     use crate::{Smoother, SmootherConfig};
     use vicalib_shared::dataset::Dataset;
-    use vicalib_shared::imu::ImuNoise;
+    use vicalib_shared::geometry::{skew, Vec3};
+    use vicalib_shared::imu::{interpolate, ImuNoise};
     use vicalib_shared::sensors::{inverse_depth_from_global, ImuPose};
     use vicalib_shared::sim::{simulate, SimConfig};
     use vicalib_shared::trajectory::Motion;
@@ -209,15 +226,14 @@ mod tests {
         data
     }
 
-    /// The calibration null ranks of the measurement information of the last full window, with
-    /// every state set to the truth.
-    fn null_ranks(motion: Motion) -> BlockRanks {
-        let data = noise_free(motion);
+    /// The first full window of `data` with every state (keyframes, calibration, inverse depths)
+    /// set to the truth, its measurement information and its information with the prior.
+    fn truth_window(data: &Dataset) -> (Smoother<'_>, DMatrix<f64>, DMatrix<f64>) {
         let config = SmootherConfig {
             window: WINDOW,
             ..SmootherConfig::default()
         };
-        let mut smoother = Smoother::new(&data, &config).unwrap();
+        let mut smoother = Smoother::new(data, &config).unwrap();
         for frame in &data.frames {
             smoother.add_frame(frame).unwrap();
             if smoother.window_len() == config.window {
@@ -227,7 +243,7 @@ mod tests {
         let window = smoother.window.as_mut().unwrap();
         window.calibration = data.sensor.calibration_truth.unwrap();
         for k in &mut window.keyframes {
-            k.state = initial_state(&data, k.t).unwrap();
+            k.state = initial_state(data, k.t).unwrap();
         }
         let first = window.keyframes[0].id;
         for f in window.features.values_mut() {
@@ -245,10 +261,45 @@ mod tests {
             f.params = inverse_depth_from_global(&pose, &window.calibration, &p_gf).unwrap();
         }
         let h = smoother.information(false).unwrap().unwrap();
+        let reference = smoother.information(true).unwrap().unwrap();
+        (smoother, h, reference)
+    }
+
+    /// The calibration null ranks of the measurement information of the truth window.
+    fn null_ranks(motion: Motion) -> BlockRanks {
+        let data = noise_free(motion);
+        let (smoother, h, reference) = truth_window(&data);
         let c = smoother.window.as_ref().unwrap().calibration_offset();
-        let spectrum = inspect(&h, c).unwrap();
+        let spectrum = inspect_relative_to(&h, &reference, c).unwrap();
         assert!(spectrum.nullity >= 4, "gauge: nullity {}", spectrum.nullity);
         spectrum.calibration_null_rank
+    }
+
+    /// `v^T H v / v^T D v` (`D` the diagonal of `reference`) of the body-frame tilt `dtheta` of
+    /// every keyframe, absorbed by the biases and undone by the extrinsic rotation: with
+    /// `R_GI -> R_GI Exp(dtheta)` the gyro predicts `Exp(-dtheta) w`, the accelerometer
+    /// `Exp(-dtheta) a_m`, so `b_g += [dtheta]x w_m`, `b_a += [dtheta]x a_m` keep both readings
+    /// (to first order), and `theta_c = -R_CI dtheta` keeps every camera pose. It is null exactly
+    /// when `w_m` and `a_m` are constant in {I}.
+    fn tilt_quotient(motion: Motion, dtheta: &Vec3) -> f64 {
+        let data = noise_free(motion);
+        let (smoother, h, reference) = truth_window(&data);
+        let window = smoother.window.as_ref().unwrap();
+        let mut v = DVector::zeros(h.nrows());
+        for (i, k) in window.keyframes.iter().enumerate() {
+            let a_m = interpolate(&data.imu, k.t).unwrap().a;
+            let o = 15 * i;
+            v.fixed_rows_mut::<3>(o).copy_from(dtheta);
+            v.fixed_rows_mut::<3>(o + 3)
+                .copy_from(&(skew(dtheta) * k.w_m));
+            v.fixed_rows_mut::<3>(o + 9)
+                .copy_from(&(skew(dtheta) * a_m));
+        }
+        let c = window.calibration_offset();
+        v.fixed_rows_mut::<3>(c)
+            .copy_from(&-(window.calibration.r_ci * dtheta));
+        let weight: f64 = (0..v.len()).map(|i| v[i] * v[i] * reference[(i, i)]).sum();
+        v.dot(&(&h * &v)) / weight
     }
 
     #[test]
@@ -261,7 +312,15 @@ mod tests {
     }
 
     #[test]
-    #[ignore = "fails: the window's information sees p_CI along the axis (marginal 6.5e-4 of its own, 5th eigenvalue 8.5e-9 vs 1e-15 gauge); unexplained, see the report"]
+    fn pure_translation_leaves_the_whole_translation() {
+        let ranks = null_ranks(Motion::PureTranslation);
+        assert_eq!(
+            (ranks.rotation, ranks.translation, ranks.time_offset),
+            (0, 3, 0)
+        );
+    }
+
+    #[test]
     fn one_axis_rotation_leaves_the_translation_along_the_axis() {
         let ranks = null_ranks(Motion::OneAxisRotation);
         assert_eq!(
@@ -270,13 +329,28 @@ mod tests {
         );
     }
 
+    /// Measured: `t_d`, the whole `R_CI` and the whole `p_CI` are in the nullspace. Table I says
+    /// `R_CI` is observable; beyond `N_td` (`theta_c` along `w`), the two body-frame tilts
+    /// perpendicular to `w` are null here ([`tilt_quotient`]: `w_I` and `a_I` are constant), a
+    /// coupling of orientation, biases and `R_CI` the table's analysis does not list.
     #[test]
-    #[ignore = "fails: rotation null rank 3 (whole R_CI unseen in the window's measurement information), expected 1"]
-    fn circular_planar_motion_leaves_the_time_offset() {
+    fn circular_planar_motion_leaves_the_time_offset_and_more() {
         let ranks = null_ranks(Motion::CircularPlanar);
-        assert_eq!(ranks.time_offset, 1);
-        assert_eq!(ranks.rotation, 1);
-        assert!(ranks.translation >= 1);
+        assert_eq!(
+            (ranks.rotation, ranks.translation, ranks.time_offset),
+            (3, 3, 1)
+        );
+    }
+
+    #[test]
+    fn a_tilt_is_null_in_circular_planar_motion_only() {
+        // The rotation axis is IMU y, so x and z are the tilts.
+        for axis in [Vec3::x(), Vec3::z()] {
+            let circular = tilt_quotient(Motion::CircularPlanar, &axis);
+            let random = tilt_quotient(Motion::Random, &axis);
+            assert!(circular < 1e-12, "circular planar: {circular:e}");
+            assert!(random > 1e-6, "random: {random:e}");
+        }
     }
 
     #[test]

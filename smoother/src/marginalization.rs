@@ -99,3 +99,79 @@ fn remove_oldest(window: &mut Window, oldest: u64) {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    //! Marginalization against the linear algebra it stands for: at the marginalization point, the
+    //! new prior plus the factors that stay must be the Schur complement of the whole window's
+    //! linearized system onto the states that stay (Hessian and gradient), so that the
+    //! Gauss-Newton step of the marginalized window (the solution of the linear problem) equals the
+    //! part of the whole window's step on the states that stay.
+
+    use super::*;
+    use crate::normal_equations::NormalEquations;
+    use crate::test_data as support;
+    use crate::{Smoother, SmootherConfig};
+
+    /// Marginalizations before the checked one: enough for the first estimates of the prior's
+    /// blocks to have moved away from the current estimates.
+    const MARGINALIZED: usize = 5;
+
+    fn relative_error(a: &DMatrix<f64>, b: &DMatrix<f64>) -> f64 {
+        (a - b).norm() / b.norm()
+    }
+
+    /// The Gauss-Newton step `-H^-1 b`.
+    fn step(system: &NormalEquations) -> DMatrix<f64> {
+        let mut dx = DMatrix::from_column_slice(system.b.len(), 1, (-&system.b).as_slice());
+        Cholesky::new(&system.h).unwrap().solve_in_place(&mut dx);
+        dx
+    }
+
+    #[test]
+    fn the_prior_is_the_schur_complement_of_the_window() {
+        let data = support::simulate(&support::Synthetic {
+            duration: 2.5,
+            ..support::Synthetic::default()
+        });
+        let config = SmootherConfig::default();
+        let mut smoother = Smoother::new(&data, &config).unwrap();
+        // A solved full window whose prior already holds `MARGINALIZED` keyframes.
+        let mut marginalized = 0;
+        for frame in &data.frames {
+            if !smoother.add_frame(frame).unwrap() {
+                continue;
+            }
+            smoother.solve().unwrap();
+            if smoother.window_len() == config.window {
+                if marginalized == MARGINALIZED {
+                    break;
+                }
+                smoother.marginalize_if_full().unwrap();
+                marginalized += 1;
+            }
+        }
+
+        assert_eq!(marginalized, MARGINALIZED);
+        let context = smoother.context;
+        let mut window = smoother.window.clone().unwrap();
+        let scope = Scope::Window { prior: true };
+        let whole = linearize(&context, &window, scope, FeatureSet::Conditioned).unwrap();
+        marginalize_oldest(&context, &mut window).unwrap();
+        let after = linearize(&context, &window, scope, FeatureSet::Conditioned).unwrap();
+
+        let (n, m) = (whole.h.nrows(), KEYFRAME_DIM);
+        let h_mm = whole.h.view((0, 0), (m, m)).into_owned();
+        let h_rm = whole.h.view((m, 0), (n - m, m)).into_owned();
+        let h_mm_inv = h_mm.cholesky().unwrap().inverse();
+        let schur_h = whole.h.view((m, m), (n - m, n - m)) - &h_rm * &h_mm_inv * h_rm.transpose();
+        let schur_b = whole.b.rows(m, n - m) - &h_rm * &h_mm_inv * whole.b.rows(0, m);
+        let e_h = relative_error(&after.h, &schur_h);
+        let e_b = (&after.b - &schur_b).norm() / schur_b.norm();
+        let whole_step = step(&whole).rows(m, n - m).into_owned();
+        let e_step = relative_error(&step(&after), &whole_step);
+        assert!(e_h < 1e-9, "Hessian: relative error {e_h:e}");
+        assert!(e_b < 1e-7, "gradient: relative error {e_b:e}");
+        assert!(e_step < 1e-6, "step: relative error {e_step:e}");
+    }
+}

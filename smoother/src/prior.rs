@@ -10,7 +10,7 @@
 //! hands over a symmetric `H` and `g` whose round-off (and whose information along unobservable
 //! directions, which should be zero) can make `H` slightly indefinite, with `g` pulling along a
 //! direction of no curvature, and the solver would run off along it. So `H` is cut to its
-//! eigenvalues above [`KEPT_EIGENVALUE`] times the largest, and `g` projected onto their span
+//! eigenvalues above the eigensolver's round-off, [`kept_eigenvalue`], and `g` projected onto their span
 //! (`H = V S V^T`, `J = S^1/2 V^T`, `r = S^-1/2 V^T g`, as VINS-Mono does): the prior's cost is never
 //! negative and never unbounded.
 //!
@@ -75,8 +75,16 @@ impl PriorBlock {
     }
 }
 
-/// Eigenvalues of the prior's Hessian below this fraction of the largest are dropped (module docs).
-const KEPT_EIGENVALUE: f64 = 1e-12;
+/// Eigenvalues of the prior's Hessian at or below this are dropped (module docs): the typical
+/// round-off of a symmetric eigensolver, `sqrt(n) eps` times the largest eigenvalue (measured: the
+/// indefinite round-off eigenvalues of a 157-dimensional prior are -4.6e-10 next to 5.6e7, 1e-17 of
+/// it). Anything above is information: a cut at 1e-12 of the largest dropped eigenvalues 1e3 above
+/// round-off (weak velocity and gyro bias directions, 1.5e-6..2e-5) with their gradient, and the
+/// marginalized window's Gauss-Newton step differed from the whole window's by 7e-3 (relative),
+/// against 1e-8 with this cut (`marginalization` tests).
+fn kept_eigenvalue(n: usize, largest: f64) -> f64 {
+    (n as f64).sqrt() * f64::EPSILON * largest
+}
 
 /// The rotation part of a block difference.
 fn rotation_of(delta: &DVector<f64>) -> Vec3 {
@@ -232,7 +240,7 @@ fn residual_form(h: &DMatrix<f64>, g: &DVector<f64>) -> (DMatrix<f64>, DVector<f
     };
     let largest = values.iter().copied().fold(0.0, f64::max);
     let kept: Vec<usize> = (0..n)
-        .filter(|&i| values[i] > KEPT_EIGENVALUE * largest)
+        .filter(|&i| values[i] > kept_eigenvalue(n, largest))
         .collect();
     let v = DMatrix::from_fn(n, kept.len(), |i, k| vectors[(i, kept[k])]);
     let s = DVector::from_fn(kept.len(), |k, _| values[kept[k]]);

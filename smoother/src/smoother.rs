@@ -5,7 +5,7 @@ use crate::config::SmootherConfig;
 use crate::factors::FeatureModel;
 use crate::features::{activate, add_sightings};
 use crate::initial::initial_state;
-use crate::inspection::{inspect, HessianReport};
+use crate::inspection::{inspect, inspect_relative_to, HessianReport};
 use crate::linear::Cholesky;
 use crate::marginalization::marginalize_oldest;
 use crate::normal_equations::{linearize, Context, FeatureSet, NormalEquations, Scope};
@@ -274,7 +274,8 @@ impl<'a> Smoother<'a> {
             return Ok(None);
         };
         let c = window.calibration_offset();
-        let (Some(with_prior), Some(measurements_only)) = (inspect(&with, c), inspect(&without, c))
+        let (Some(with_prior), Some(measurements_only)) =
+            (inspect(&with, c), inspect_relative_to(&without, &with, c))
         else {
             return Err(SmootherError::Singular);
         };

@@ -61,7 +61,6 @@ fn random_motion_calibrates_within_the_bounds_and_three_sigma() {
 }
 
 #[test]
-#[ignore = "fails: the smoother diverges after about 17 s of one-axis rotation (see the report)"]
 fn one_axis_rotation_leaves_the_translation_along_the_axis_unobservable() {
     let (_, evaluation) = run(&data(Motion::OneAxisRotation));
     let initial = evaluation.initial_calibration_error.translation_m;
@@ -79,7 +78,6 @@ fn one_axis_rotation_leaves_the_translation_along_the_axis_unobservable() {
 }
 
 #[test]
-#[ignore = "fails: the smoother diverges after about 32 s of circular planar motion (see the report)"]
 fn circular_planar_motion_leaves_the_time_offset_unconverged() {
     let (_, evaluation) = run(&data(Motion::CircularPlanar));
     let initial = evaluation.initial_calibration_error.time_offset_s.abs();

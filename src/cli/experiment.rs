@@ -1,0 +1,71 @@
+//! `vicalib experiment NAME [--runs N] [--shard I/N] --out DIR` and `vicalib experiment merge DIR...`.
+
+use super::CliResult;
+use clap::Args;
+use std::path::PathBuf;
+use vicalib_experiments::job::Shard;
+use vicalib_experiments::scenario::Scenario;
+use vicalib_experiments::study::{merge, run_study, StudyOptions};
+use vicalib_experiments::tables::contrast_markdown;
+
+#[derive(Args, Debug)]
+pub struct ExperimentArgs {
+    /// A built-in scenario (compare, paper-sim, td-zero), a scenario TOML file, or `merge`.
+    pub name: String,
+    /// With `merge`: the shard directories to join.
+    pub dirs: Vec<PathBuf>,
+    /// Seeds per (motion, sensing, estimator); the scenario's own count by default.
+    #[arg(long)]
+    pub runs: Option<u32>,
+    /// Run only slice I of N of the jobs (1 <= I <= N), e.g. one task of a Slurm array.
+    #[arg(long)]
+    pub shard: Option<Shard>,
+    /// Worker threads (all cores by default).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Output directory (job records, tables, plots).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+pub fn run(args: ExperimentArgs) -> CliResult {
+    if args.name == "merge" {
+        let out = args.out.ok_or("experiment merge: --out DIR is required")?;
+        let rows = merge(&args.dirs, &out)?;
+        print!("{}", contrast_markdown(&rows));
+        eprintln!(
+            "merged {} shard directories into {}",
+            args.dirs.len(),
+            out.display()
+        );
+        return Ok(());
+    }
+    if !args.dirs.is_empty() {
+        return Err(format!(
+            "experiment {}: unexpected arguments {:?} (only `merge` takes directories)",
+            args.name, args.dirs
+        ));
+    }
+    let out = args
+        .out
+        .ok_or_else(|| format!("experiment {}: --out DIR is required", args.name))?;
+    let scenario = Scenario::load(&args.name)?;
+    let options = StudyOptions {
+        runs: args.runs,
+        shard: args.shard.unwrap_or(Shard::ALL),
+        threads: args.threads,
+        progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
+    };
+    match run_study(&scenario, &out, &options)? {
+        Some(rows) => {
+            print!("{}", contrast_markdown(&rows));
+            eprintln!("wrote {}", out.display());
+        }
+        None => eprintln!(
+            "shard {} done in {}: join the shards with `vicalib experiment merge`",
+            options.shard,
+            out.display()
+        ),
+    }
+    Ok(())
+}
