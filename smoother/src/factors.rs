@@ -10,10 +10,10 @@ use nalgebra::{Matrix3, Matrix3x6, SMatrix, Vector3, Vector6};
 use vicalib_shared::dataset::{GlobalPoseConfig, SensorConfig};
 use vicalib_shared::imu::{propagate, ImuError, ImuNoise, ImuSample};
 use vicalib_shared::sensors::{
-    global_pose_residual, inverse_depth_measurement, ImuPose, MeasurementKind, PinholeRadtan,
-    PoseAtMeasurement,
+    global_pose_residual, inverse_depth_measurement, pose_rows, ImuPose, MeasurementKind,
+    PinholeRadtan, PoseAtMeasurement,
 };
-use vicalib_shared::state::{index, Calibration};
+use vicalib_shared::state::Calibration;
 
 /// What the feature factor needs to know of the sensor.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -137,18 +137,9 @@ pub(crate) fn global_pose(
     config: &GlobalPoseConfig,
 ) -> Result<GlobalPoseLinearization, ImuError> {
     let propagated = propagate(&keyframe.state, imu, keyframe.t, link.t, noise)?;
-    let predicted = ImuPose {
-        r_ig: propagated.state.r_ig,
-        p_gi: propagated.state.p_gi,
-    };
+    let predicted = ImuPose::of(&propagated.state);
     let g = global_pose_residual(&link.measured, &predicted);
-    let mut pose_rows = SMatrix::<f64, 6, 15>::zeros();
-    pose_rows
-        .fixed_rows_mut::<3>(0)
-        .copy_from(&propagated.phi.fixed_rows::<3>(index::THETA));
-    pose_rows
-        .fixed_rows_mut::<3>(3)
-        .copy_from(&propagated.phi.fixed_rows::<3>(index::P));
+    let pose_rows = pose_rows(&propagated.phi);
     let (it, ip) = (
         1.0 / (config.sigma_theta * config.sigma_theta),
         1.0 / (config.sigma_p * config.sigma_p),

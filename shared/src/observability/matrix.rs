@@ -16,9 +16,8 @@
 
 use faer::Mat;
 
-use crate::sensors::{feature_measurement, global_pose_residual, ImuPose};
+use crate::sensors::{feature_measurement, global_pose_residual, pose_rows, ImuPose};
 use crate::state::index;
-use nalgebra::SMatrix;
 
 use super::timeline::{integrate, Timeline};
 use super::{ObservabilityError, Scenario};
@@ -88,19 +87,9 @@ pub fn observability_matrix(
         }
     }
     for at in &timeline.poses {
-        let pose = ImuPose {
-            r_ig: at.state.r_ig,
-            p_gi: at.state.p_gi,
-        };
+        let pose = ImuPose::of(&at.state);
         let h = global_pose_residual(&pose, &pose).jacobian;
-        let mut pose_rows_of_phi = SMatrix::<f64, 6, 15>::zeros();
-        pose_rows_of_phi
-            .fixed_rows_mut::<3>(0)
-            .copy_from(&at.phi.fixed_rows::<3>(index::THETA));
-        pose_rows_of_phi
-            .fixed_rows_mut::<3>(3)
-            .copy_from(&at.phi.fixed_rows::<3>(index::P));
-        let block = h * pose_rows_of_phi;
+        let block = h * pose_rows(&at.phi);
         for r in 0..6 {
             for c in 0..index::IMU_DIM {
                 m[(row + r, c)] = block[(r, c)];

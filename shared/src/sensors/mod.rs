@@ -23,5 +23,5 @@ pub use inverse_depth::{
     AnchoredPoint, InverseDepthMeasurement,
 };
 pub use observation::{observe, MeasurementKind, Observation};
-pub use pose::ImuPose;
+pub use pose::{pose_rows, ImuPose};
 pub use time_shift::{shifted_pose, ShiftedPose};
