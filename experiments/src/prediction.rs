@@ -42,14 +42,11 @@ pub fn predicted_observable(motion: Motion, global_pose: bool) -> Prediction {
                 [(false, [false; 3]), (true, [false; 3])]
             }
         };
-    let mut result = [false; 3];
     if let Ok(mut c) = cache().lock() {
-        for (global, p) in computed {
-            c.insert((motion, global), p);
-            if global == global_pose {
-                result = p;
-            }
-        }
+        c.extend(computed.iter().map(|(global, p)| ((motion, *global), *p)));
     }
-    result
+    computed
+        .iter()
+        .find(|(global, _)| *global == global_pose)
+        .map_or([false; 3], |(_, p)| *p)
 }

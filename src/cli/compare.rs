@@ -36,7 +36,7 @@ pub fn run(args: CompareArgs) -> CliResult {
     print!("{}", contrast_markdown(&rows));
     let disagreements = rows.iter().filter(|r| !r.agrees).count();
     println!(
-        "\n{} cells, {disagreements} disagree with the observability prediction; {:.1} s; files in {}",
+        "\n{} block cells, {disagreements} disagree with the observability prediction; {:.1} s; files in {}",
         rows.len(),
         start.elapsed().as_secs_f64(),
         args.out.display()
