@@ -188,3 +188,69 @@ pub fn rmse_over_time(
         .collect();
     (t, rmse)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::result::Series;
+    use vicalib_shared::estimate::{FinalCalibrationError, MeanNees};
+
+    fn error(rotation_deg: f64, translation: f64, t_d: f64) -> FinalCalibrationError {
+        FinalCalibrationError {
+            rotation_deg,
+            translation_m: [translation, 0.0, 0.0],
+            translation_norm_m: translation,
+            time_offset_s: t_d,
+        }
+    }
+
+    fn record(seed: u64, final_error: FinalCalibrationError, nees: f64) -> JobResult {
+        JobResult {
+            job: Job {
+                motion: Motion::CircularPlanar,
+                sensing: Sensing::Local,
+                estimator: EstimatorKind::Msckf,
+                seed,
+            },
+            wall_time_s: 0.0,
+            outcome: Ok(RunMetrics {
+                initial_error: error(2.0, 0.05, 0.02),
+                final_error,
+                position_rmse_m: 0.0,
+                orientation_rmse_deg: 0.0,
+                mean_nees: MeanNees {
+                    calib_rotation: Some(nees),
+                    ..MeanNees::default()
+                },
+                series: Series::default(),
+            }),
+        }
+    }
+
+    #[test]
+    fn convergence_is_the_mean_final_error_against_a_fraction_of_the_initial_one() {
+        // Rotation converges (mean 0.3 deg <= 0.2 * 2 deg); translation does not (mean 0.04 m);
+        // the time offset's error is signed: its mean absolute value (0.0045 s) is above 0.004 s.
+        let results = vec![
+            record(1, error(0.2, 0.03, -0.004), 2.0),
+            record(2, error(0.4, 0.05, 0.005), 4.0),
+            JobResult {
+                outcome: Err("diverged".into()),
+                ..record(3, error(0.0, 0.0, 0.0), 0.0)
+            },
+        ];
+        let predicted = |_: Motion, _: bool| [false, false, true];
+        let rows = contrast(&results, &predicted);
+        assert_eq!(rows.len(), 3);
+        let [r, p, t] = [&rows[0], &rows[1], &rows[2]];
+        assert_eq!(
+            (r.block, p.block, t.block),
+            (Block::Rotation, Block::Translation, Block::TimeOffset)
+        );
+        assert!((r.final_error - 0.3).abs() < 1e-12 && r.converged && !r.agrees);
+        assert_eq!(r.anees, Some(3.0));
+        assert!(!p.converged && p.agrees);
+        assert!((t.final_error - 0.0045).abs() < 1e-12 && !t.converged && !t.agrees);
+        assert!(rows.iter().all(|row| row.runs == 2 && row.failed == 1));
+    }
+}
