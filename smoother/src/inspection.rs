@@ -207,19 +207,12 @@ mod tests {
 
     /// Noise-free data whose initial calibration is the truth; the estimator's sigmas nonzero.
     fn noise_free(motion: Motion) -> Dataset {
-        let mut config = SimConfig {
+        let config = SimConfig {
             motion,
             duration: Some(WINDOW as f64 / 10.0 + 1.0),
             ..SimConfig::default()
         };
-        config.camera.pixel_sigma = 0.0;
-        config.imu.noise = ImuNoise {
-            gyro_noise_density: 0.0,
-            gyro_random_walk: 0.0,
-            accel_noise_density: 0.0,
-            accel_random_walk: 0.0,
-        };
-        let mut data = simulate(&config).unwrap();
+        let mut data = simulate(&config.noise_free()).unwrap();
         data.sensor.camera.pixel_sigma = 1.0;
         data.sensor.imu.noise = ImuNoise::default();
         data.sensor.calibration_initial.guess = data.sensor.calibration_truth.unwrap();

@@ -16,19 +16,12 @@ const DURATION: f64 = 20.0;
 const TOLERANCE: f64 = 1e-6;
 
 fn noise_free(motion: Motion) -> Dataset {
-    let mut config = SimConfig {
+    let config = SimConfig {
         motion,
         duration: Some(DURATION),
         ..SimConfig::default()
     };
-    config.camera.pixel_sigma = 0.0;
-    config.imu.noise = ImuNoise {
-        gyro_noise_density: 0.0,
-        gyro_random_walk: 0.0,
-        accel_noise_density: 0.0,
-        accel_random_walk: 0.0,
-    };
-    let mut data = simulate(&config).unwrap();
+    let mut data = simulate(&config.noise_free()).unwrap();
     data.sensor.camera.pixel_sigma = 1.0;
     data.sensor.imu.noise = ImuNoise::default();
     data.sensor.calibration_initial.guess = data.sensor.calibration_truth.unwrap();

@@ -198,6 +198,23 @@ impl Default for SimConfig {
 }
 
 impl SimConfig {
+    /// The same configuration with every sensor noise set to zero (pixel and range noise, IMU white
+    /// noise and bias random walks, global pose noise): exact measurements of the truth, for tests
+    /// that an estimator stays at the truth or that a model reproduces the measurements.
+    pub fn noise_free(mut self) -> Self {
+        self.camera.pixel_sigma = 0.0;
+        self.camera.range_sigma = 0.0;
+        self.imu.noise = crate::imu::ImuNoise {
+            gyro_noise_density: 0.0,
+            gyro_random_walk: 0.0,
+            accel_noise_density: 0.0,
+            accel_random_walk: 0.0,
+        };
+        self.global_pose.sigma_theta = 0.0;
+        self.global_pose.sigma_p = 0.0;
+        self
+    }
+
     /// Reads a configuration file: its keys laid over the defaults. A relative `trajectory` path is
     /// taken relative to the file's directory.
     pub fn from_toml_file(path: &Path) -> Result<Self, ConfigError> {

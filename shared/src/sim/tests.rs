@@ -149,6 +149,7 @@ fn global_pose_noise_has_the_configured_statistics() {
     assert_eq!(dataset.sensor.global_pose, Some(config.global_pose));
     assert_eq!(dataset.global_poses.len(), 4001);
     let (mut theta, mut p) = (0.0, 0.0);
+    assert!(!dataset.global_poses.is_empty());
     for pose in &dataset.global_poses {
         let k = trajectory.kinematics(pose.t);
         theta += rotation_error(&pose.r_ig, &k.r_ig).norm_squared();
@@ -286,11 +287,23 @@ fn settings_out_of_range_are_named() {
 #[test]
 fn noise_free_data_has_no_noise() {
     let (_, dataset, trajectory) = simulated(|c| {
-        c.duration = Some(5.0);
-        c.camera.pixel_sigma = 0.0;
+        *c = SimConfig {
+            duration: Some(5.0),
+            measure_global_pose: true,
+            ..c.clone()
+        }
+        .noise_free();
     });
     let (pixel, _) = reprojection_rms(&dataset, &trajectory, 0.04);
     assert!(pixel < 1e-9, "{pixel}");
+    // No bias random walk, and global poses equal to the truth.
+    let first = dataset.groundtruth.first().unwrap().state;
+    let last = dataset.groundtruth.last().unwrap().state;
+    assert_eq!((first.b_g, first.b_a), (last.b_g, last.b_a));
+    for pose in &dataset.global_poses {
+        let k = trajectory.kinematics(pose.t);
+        assert!((pose.p_gi - k.p_gi).norm() < 1e-12);
+    }
 }
 
 /// Largest position (m) and orientation (deg) errors, against ground truth at every second, of

@@ -51,15 +51,7 @@ impl Trajectory for AnalyticTrajectory {
             .fold(RotationJet::fixed(self.r0_gi), |jet, joint| {
                 jet.then_exp(&joint.axis, joint.angle.eval(t))
             });
-        Kinematics {
-            t,
-            r_ig: rot.r_gi.inverse(),
-            p_gi: p.value,
-            v_gi: p.rate,
-            a_gi: p.accel,
-            w_i: rot.w_i,
-            alpha_i: rot.alpha_i,
-        }
+        rot.with_position(t, &p)
     }
 
     fn start(&self) -> f64 {

@@ -194,15 +194,7 @@ impl Trajectory for SplineTrajectory {
             p.accel += dp * lambda.accel;
             rot = rot.then_exp(&self.increments[i + j], *lambda);
         }
-        Kinematics {
-            t,
-            r_ig: rot.r_gi.inverse(),
-            p_gi: p.value,
-            v_gi: p.rate,
-            a_gi: p.accel,
-            w_i: rot.w_i,
-            alpha_i: rot.alpha_i,
-        }
+        rot.with_position(t, &p)
     }
 
     fn start(&self) -> f64 {

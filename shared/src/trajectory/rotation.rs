@@ -4,6 +4,7 @@
 //! (Sommer et al. 2020) are such products, with fixed vectors `a_j` and scalar profiles `s_j`.
 
 use super::signal::Jet;
+use super::Kinematics;
 use crate::geometry::{exp_so3, Rot3, Vec3};
 
 /// An orientation `R_GI` with its body-frame angular velocity and acceleration, in the convention
@@ -16,6 +17,19 @@ pub(crate) struct RotationJet {
 }
 
 impl RotationJet {
+    /// The kinematics at time `t` of this orientation jet and a position jet `p` (in {G}).
+    pub fn with_position(&self, t: f64, p: &Jet<Vec3>) -> Kinematics {
+        Kinematics {
+            t,
+            r_ig: self.r_gi.inverse(),
+            p_gi: p.value,
+            v_gi: p.rate,
+            a_gi: p.accel,
+            w_i: self.w_i,
+            alpha_i: self.alpha_i,
+        }
+    }
+
     /// A constant orientation.
     pub fn fixed(r_gi: Rot3) -> Self {
         Self {
