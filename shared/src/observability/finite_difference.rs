@@ -6,7 +6,7 @@
 //! through the same noise-free samples ([`integrate`], the shared propagation, of which only the
 //! means are used), takes each
 //! camera frame at IMU time `stamp - t_d` of the perturbed `t_d`, and predicts every measurement with
-//! the shared models: [`feature_measurement`]'s `z`, and for a global pose the pose relative to the
+//! the shared models: [`crate::sensors::feature_measurement`]'s `z`, and for a global pose the pose relative to the
 //! true one ([`global_pose_residual`], the MODEL.md chart of `R_IG` and `p_GI`). No Jacobian of the
 //! models and no `Phi` enters: only function values.
 //!
@@ -22,7 +22,7 @@
 use faer::Mat;
 
 use crate::imu::GRAVITY;
-use crate::sensors::{feature_measurement, global_pose_residual, ImuPose};
+use crate::sensors::{global_pose_residual, ImuPose};
 use crate::state::{index, Calibration};
 
 use super::matrix::whiten;
@@ -98,21 +98,11 @@ fn predict(
 ) -> Result<Vec<f64>, ObservabilityError> {
     let dim = scenario.kind.dim();
     let mut z = Vec::with_capacity(scenario.camera_rows() + scenario.pose_rows());
-    for (frame, at) in scenario.frames.iter().zip(&timeline.frames) {
-        for &j in &frame.features {
-            let measured = feature_measurement(
-                scenario.kind,
-                &scenario.camera,
-                &at.pose,
-                &perturbed.calibration,
-                &perturbed.landmarks[j],
-            )
-            .ok_or(ObservabilityError::Unmeasurable {
-                stamp: frame.stamp,
-                feature: j,
-            })?;
-            z.extend(measured.observation.z.iter().take(dim));
-        }
+    for item in
+        timeline.feature_measurements(scenario, &perturbed.calibration, &perturbed.landmarks)
+    {
+        let (_, _, measured) = item?;
+        z.extend(measured.observation.z.iter().take(dim));
     }
     for (at, reference) in timeline.poses.iter().zip(&truth.poses) {
         let pose = |s: &crate::state::ImuState| ImuPose {

@@ -3,7 +3,7 @@
 //!
 //! - A feature measurement of frame `k` at IMU time `t_k = stamp_k - t_d` contributes
 //!   `[H_theta, H_p] [Phi_theta; Phi_p](t_k, t0)` on the IMU columns and the shared model's
-//!   Jacobians ([`feature_measurement`]) on `theta_c`, `p_CI`, `t_d` (direct route: the pose moves
+//!   Jacobians ([`crate::sensors::feature_measurement`]) on `theta_c`, `p_CI`, `t_d` (direct route: the pose moves
 //!   along the trajectory with its velocity and rate at `t_k`) and `p_Gf`.
 //! - A global pose measurement (paper eq. 13) at IMU time `t` contributes
 //!   `H_pose [Phi_theta; Phi_p](t, t0)` on the IMU columns only, with `H_pose` of
@@ -16,7 +16,7 @@
 
 use faer::Mat;
 
-use crate::sensors::{feature_measurement, global_pose_residual, pose_rows, ImuPose};
+use crate::sensors::{global_pose_residual, pose_rows, ImuPose};
 use crate::state::index;
 
 use super::timeline::{integrate, Timeline};
@@ -51,40 +51,29 @@ pub fn observability_matrix(
     let mut m = Mat::<f64>::zeros(camera_rows + scenario.pose_rows(), scenario.state_dim());
     let dim = scenario.kind.dim();
     let mut row = 0;
-    for (frame, at) in scenario.frames.iter().zip(&timeline.frames) {
-        for &j in &frame.features {
-            let measured = feature_measurement(
-                scenario.kind,
-                &scenario.camera,
-                &at.pose,
-                &scenario.calibration,
-                &scenario.landmarks[j],
-            )
-            .ok_or(ObservabilityError::Unmeasurable {
-                stamp: frame.stamp,
-                feature: j,
-            })?;
-            let jac = measured.jacobians;
-            let blocks = [
-                (index::THETA_C, jac.theta_c),
-                (index::P_CI, jac.p_ci),
-                (index::feature(j), jac.p_gf),
-            ];
-            for r in 0..dim {
-                let imu = jac.theta.row(r) * at.phi.fixed_rows::<3>(index::THETA)
-                    + jac.p_gi.row(r) * at.phi.fixed_rows::<3>(index::P);
-                for c in 0..index::IMU_DIM {
-                    m[(row + r, c)] = imu[c];
-                }
-                for (offset, block) in &blocks {
-                    for c in 0..3 {
-                        m[(row + r, offset + c)] = block[(r, c)];
-                    }
-                }
-                m[(row + r, index::TD)] = jac.t_d[r];
+    for item in timeline.feature_measurements(scenario, &scenario.calibration, &scenario.landmarks)
+    {
+        let (at, j, measured) = item?;
+        let jac = measured.jacobians;
+        let blocks = [
+            (index::THETA_C, jac.theta_c),
+            (index::P_CI, jac.p_ci),
+            (index::feature(j), jac.p_gf),
+        ];
+        for r in 0..dim {
+            let imu = jac.theta.row(r) * at.phi.fixed_rows::<3>(index::THETA)
+                + jac.p_gi.row(r) * at.phi.fixed_rows::<3>(index::P);
+            for c in 0..index::IMU_DIM {
+                m[(row + r, c)] = imu[c];
             }
-            row += dim;
+            for (offset, block) in &blocks {
+                for c in 0..3 {
+                    m[(row + r, offset + c)] = block[(r, c)];
+                }
+            }
+            m[(row + r, index::TD)] = jac.t_d[r];
         }
+        row += dim;
     }
     for at in &timeline.poses {
         let pose = ImuPose::of(&at.state);

@@ -5,9 +5,10 @@
 //! the true initial state, the finite-difference route only the states, at perturbed initial states
 //! and perturbed time offsets.
 
+use crate::geometry::Vec3;
 use crate::imu::{interpolate, propagate, ImuNoise, Matrix15};
-use crate::sensors::PoseAtMeasurement;
-use crate::state::ImuState;
+use crate::sensors::{feature_measurement, FeatureMeasurement, PoseAtMeasurement};
+use crate::state::{Calibration, ImuState};
 
 use super::{ObservabilityError, Scenario};
 
@@ -30,6 +31,41 @@ pub struct Timeline {
     pub frames: Vec<StateAt>,
     /// One per [`Scenario::pose_times`].
     pub poses: Vec<StateAt>,
+}
+
+impl Timeline {
+    /// Every feature measurement of the window in the analysis' row order (frames in order, landmarks
+    /// ascending), predicted by the shared model with `calibration` and `landmarks` at this timeline's
+    /// frame states, with the landmark index. A landmark the sensor cannot measure there (behind the
+    /// camera, off the image) is an error: the analysis window must see every landmark it lists.
+    pub fn feature_measurements<'a>(
+        &'a self,
+        scenario: &'a Scenario,
+        calibration: &'a Calibration,
+        landmarks: &'a [Vec3],
+    ) -> impl Iterator<Item = Result<(&'a StateAt, usize, FeatureMeasurement), ObservabilityError>> + 'a
+    {
+        scenario
+            .frames
+            .iter()
+            .zip(&self.frames)
+            .flat_map(move |(frame, at)| {
+                frame.features.iter().map(move |&j| {
+                    feature_measurement(
+                        scenario.kind,
+                        &scenario.camera,
+                        &at.pose,
+                        calibration,
+                        &landmarks[j],
+                    )
+                    .map(|measured| (at, j, measured))
+                    .ok_or(ObservabilityError::Unmeasurable {
+                        stamp: frame.stamp,
+                        feature: j,
+                    })
+                })
+            })
+    }
 }
 
 /// Integrates `initial` (at `scenario.t0`) through the scenario's samples to every measurement time,
