@@ -2,6 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 use vicalib_shared::estimate::EstimatedBlocks;
+use vicalib_shared::monitor::information::InformationMonitorConfig;
 
 /// Everything the filter can be told; `Default` is the paper setup of MODEL.md (11 clones, FEJ on).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -24,6 +25,8 @@ pub struct MsckfConfig {
     pub min_track_length: usize,
     pub triangulation: TriangulationConfig,
     pub init: InitConfig,
+    /// The information monitor and the protection of weak calibration directions (issue #8).
+    pub monitor: InformationMonitorConfig,
 }
 
 impl Default for MsckfConfig {
@@ -38,6 +41,7 @@ impl Default for MsckfConfig {
             min_track_length: 3,
             triangulation: TriangulationConfig::default(),
             init: InitConfig::default(),
+            monitor: InformationMonitorConfig::default(),
         }
     }
 }
@@ -77,6 +81,7 @@ impl MsckfConfig {
             ));
         }
         self.triangulation.validate()?;
+        self.monitor.validate()?;
         self.init.validate()
     }
 }

@@ -8,7 +8,8 @@
 //! - [`triangulation`], [`update_msckf`]: the feature update (nullspace projection, chi-squared
 //!   gate, QR compression); [`update_global_pose`];
 //! - [`msckf`]: the incremental filter; [`run_msckf`] runs it over a whole [`Dataset`];
-//! - [`consistency`]: Monte-Carlo NEES and the information gained along the global-yaw direction.
+//! - [`consistency`]: Monte-Carlo NEES and the information gained along the global-yaw direction;
+//! - [`protection`]: the information monitor and the update that holds weak calibration directions.
 //!
 //! Measurements are residuals in pixels (distorted, through the shared camera model) whitened by
 //! `pixel_sigma` (and `range_sigma` for a range row), so the noise of every row is `N(0, 1)`.
@@ -20,6 +21,7 @@ pub mod error;
 pub mod init;
 pub mod msckf;
 pub mod propagator;
+pub mod protection;
 pub mod state;
 pub mod state_helper;
 pub mod tracks;
@@ -33,6 +35,7 @@ pub use msckf::{FilterStats, Msckf, Start};
 
 use vicalib_shared::dataset::Dataset;
 use vicalib_shared::estimate::RunHistory;
+use vicalib_shared::monitor::information::InformationFlag;
 
 /// Name of this estimator in run outputs.
 pub const ESTIMATOR: &str = "msckf";
@@ -49,16 +52,27 @@ pub fn run_msckf_with_progress(
     config: &MsckfConfig,
     progress: impl FnMut(usize, usize),
 ) -> Result<RunHistory, FilterError> {
+    run_msckf_with_flags(dataset, config, progress).map(|(history, _)| history)
+}
+
+/// [`run_msckf_with_progress`], also returning the information monitor's flags
+/// ([`Msckf::flags`]; empty unless `config.monitor` is active).
+pub fn run_msckf_with_flags(
+    dataset: &Dataset,
+    config: &MsckfConfig,
+    progress: impl FnMut(usize, usize),
+) -> Result<(RunHistory, Vec<InformationFlag>), FilterError> {
     let clock = std::time::Instant::now();
     let start = msckf::start_for(config.init.mode, &dataset.imu, &dataset.groundtruth)?;
     let mut filter = Msckf::new(config, &dataset.sensor, start)?;
     feed_dataset(&mut filter, dataset, progress)?;
-    Ok(RunHistory {
+    let history = RunHistory {
         estimator: ESTIMATOR.to_owned(),
         settings: serde_json::to_value(config).unwrap_or(serde_json::Value::Null),
         samples: filter.take_estimates(),
         wall_time_s: clock.elapsed().as_secs_f64(),
-    })
+    };
+    Ok((history, filter.take_flags()))
 }
 
 /// Feeds a whole dataset to `filter` in time order: each IMU sample after the frames and global

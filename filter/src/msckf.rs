@@ -11,6 +11,7 @@ use crate::config::{InitMode, MsckfConfig};
 use crate::error::FilterError;
 use crate::init::{initial_state, static_imu_state};
 use crate::propagator::propagate_state;
+use crate::protection::{CalibrationChange, InformationMonitor};
 use crate::state::FilterState;
 use crate::state_helper::{add_clone, marginalize_oldest};
 use crate::tracks::{TrackObservation, Tracks};
@@ -22,6 +23,7 @@ use std::collections::VecDeque;
 use vicalib_shared::dataset::{CalibrationPrior, Frame, GlobalPose, SensorConfig};
 use vicalib_shared::estimate::EstimateSample;
 use vicalib_shared::imu::{interpolate, ImuNoise, ImuSample};
+use vicalib_shared::monitor::information::InformationFlag;
 use vicalib_shared::sensors::MeasurementKind;
 use vicalib_shared::state::ImuState;
 
@@ -65,6 +67,8 @@ pub struct Msckf {
     next_frame: u64,
     estimates: Vec<EstimateSample>,
     stats: FilterStats,
+    /// The information monitor, when `config.monitor` is active.
+    monitor: Option<InformationMonitor>,
 }
 
 /// IMU samples kept before the current time once the buffer is pruned.
@@ -130,6 +134,13 @@ impl Msckf {
             next_frame: 0,
             estimates: Vec::new(),
             stats: FilterStats::default(),
+            monitor: config.monitor.is_active().then(|| {
+                InformationMonitor::new(
+                    config.monitor,
+                    config.estimated_blocks(),
+                    &sensor.calibration_initial,
+                )
+            }),
         })
     }
 
@@ -191,6 +202,31 @@ impl Msckf {
         &self.stats
     }
 
+    /// Every weak-direction flag the monitor raised (one per direction per verdict; empty when the
+    /// monitor is off).
+    pub fn flags(&self) -> &[InformationFlag] {
+        self.monitor.as_ref().map_or(&[], |m| m.flags())
+    }
+
+    /// Moves the flags out.
+    pub fn take_flags(&mut self) -> Vec<InformationFlag> {
+        self.monitor
+            .as_mut()
+            .map_or_else(Vec::new, InformationMonitor::take_flags)
+    }
+
+    /// The directions to hold fixed in the next update, when protection is on.
+    fn held(&self) -> Option<nalgebra::DMatrix<f64>> {
+        self.monitor.as_ref().and_then(InformationMonitor::held)
+    }
+
+    /// Gives the monitor the calibration covariance around an update at IMU time `t`.
+    fn record(&mut self, t: f64, change: Option<&CalibrationChange>) {
+        if let (Some(monitor), Some(change)) = (self.monitor.as_mut(), change) {
+            monitor.record(t, change);
+        }
+    }
+
     /// The static start, once the IMU spans `init.static_duration`.
     fn try_static_start(&mut self) {
         let (Some(first), Some(last)) = (self.imu.first(), self.imu.last()) else {
@@ -238,6 +274,7 @@ impl Msckf {
     }
 
     fn process_frame(&mut self, frame: &Frame, t: f64) -> Result<(), FilterError> {
+        let held = self.held();
         let Some(state) = self.state.as_mut() else {
             return Ok(());
         };
@@ -266,7 +303,9 @@ impl Msckf {
             .iter()
             .chain(reaching.iter())
             .map(|(_, track)| track.as_slice());
-        let stats = self.updater.update(state, used, &self.sensor)?;
+        let (stats, change) = self
+            .updater
+            .update(state, used, &self.sensor, held.as_ref())?;
         let total = &mut self.stats.features;
         total.used += stats.used;
         total.too_short += stats.too_short;
@@ -278,10 +317,12 @@ impl Msckf {
         }
         self.stats.frames += 1;
         self.estimates.push(state.sample(frame.stamp));
+        self.record(t, change.as_ref());
         Ok(())
     }
 
     fn process_global_pose(&mut self, pose: &GlobalPose) -> Result<(), FilterError> {
+        let held = self.held();
         let (Some(state), Some((sigma_theta, sigma_p))) =
             (self.state.as_mut(), self.global_pose_sigma)
         else {
@@ -291,8 +332,9 @@ impl Msckf {
             return Ok(());
         }
         propagate_state(state, &self.imu, pose.t, &self.noise, self.config.fej)?;
-        update_global_pose(state, pose, sigma_theta, sigma_p)?;
+        let change = update_global_pose(state, pose, sigma_theta, sigma_p, held.as_ref())?;
         self.stats.global_poses += 1;
+        self.record(pose.t, Some(&change));
         Ok(())
     }
 

@@ -3,20 +3,23 @@
 //! sigmas of `sensor.toml`'s `[global_pose]` table.
 
 use crate::error::FilterError;
+use crate::protection::{update, CalibrationChange};
 use crate::state::FilterState;
-use crate::state_helper::update;
 use nalgebra::{DMatrix, DVector};
 use vicalib_shared::dataset::GlobalPose;
 use vicalib_shared::sensors::{global_pose_residual, ImuPose};
 use vicalib_shared::state::index;
 
-/// Updates `state` (already at the measurement's time) with the global pose `measured`.
+/// Updates `state` (already at the measurement's time) with the global pose `measured`, holding the
+/// calibration along the columns of `held` ([`crate::protection`]); returns the calibration
+/// covariance around the update.
 pub fn update_global_pose(
     state: &mut FilterState,
     measured: &GlobalPose,
     sigma_theta: f64,
     sigma_p: f64,
-) -> Result<(), FilterError> {
+    held: Option<&DMatrix<f64>>,
+) -> Result<CalibrationChange, FilterError> {
     let estimate = ImuPose {
         r_ig: state.imu.r_ig,
         p_gi: state.imu.p_gi,
@@ -37,7 +40,7 @@ pub fn update_global_pose(
             h[(row, index::P + c)] = w * g.jacobian[(row, 3 + c)];
         }
     }
-    update(state, 0, &h, &r, "global pose update")
+    update(state, 0, &h, &r, "global pose update", held)
 }
 
 #[cfg(test)]
@@ -61,7 +64,7 @@ mod tests {
             r_ig: perturb(&imu.r_ig, &Vec3::new(0.05, -0.02, 0.01)),
             p_gi: imu.p_gi + Vec3::new(0.1, 0.0, -0.1),
         };
-        update_global_pose(&mut state, &measured, 1e-4, 1e-4).unwrap();
+        update_global_pose(&mut state, &measured, 1e-4, 1e-4, None).unwrap();
         assert!(rotation_error(&measured.r_ig, &state.imu.r_ig).norm() < 1e-5);
         assert!((measured.p_gi - state.imu.p_gi).norm() < 1e-5);
         assert!(state.covariance[(0, 0)] < 1e-7 && state.covariance[(13, 13)] < 1e-7);

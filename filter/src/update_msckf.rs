@@ -21,8 +21,8 @@
 use crate::chi2::Chi2Table;
 use crate::config::TriangulationConfig;
 use crate::error::FilterError;
+use crate::protection::{update, CalibrationChange};
 use crate::state::{FilterState, CLONE_DIM};
-use crate::state_helper::update;
 use crate::tracks::TrackObservation;
 use crate::triangulation::{triangulate, Sensor, View};
 use nalgebra::{DMatrix, DMatrixViewMut, DVector};
@@ -89,13 +89,15 @@ impl MsckfUpdater {
     }
 
     /// Updates `state` with the given tracks (observations of frames that are not clones any more
-    /// are ignored).
+    /// are ignored), holding the calibration along the columns of `held` ([`crate::protection`]).
+    /// Returns the calibration covariance around the update, `None` when no row was used.
     pub fn update<'a>(
         &mut self,
         state: &mut FilterState,
         tracks: impl IntoIterator<Item = &'a [TrackObservation]>,
         sensor: &Sensor,
-    ) -> Result<UpdateStats, FilterError> {
+        held: Option<&DMatrix<f64>>,
+    ) -> Result<(UpdateStats, Option<CalibrationChange>), FilterError> {
         let mut stats = UpdateStats::default();
         let width = state.dim() - FIRST_COLUMN;
         self.stacked.clear();
@@ -109,7 +111,7 @@ impl MsckfUpdater {
         }
         let rows = self.stacked.len() / (width + 1);
         if rows == 0 {
-            return Ok(stats);
+            return Ok((stats, None));
         }
         let mut hr = DMatrix::from_row_slice(rows, width + 1, &self.stacked);
         if rows > width {
@@ -121,8 +123,8 @@ impl MsckfUpdater {
         stats.rows = hr.nrows();
         let h = hr.columns(0, width).into_owned();
         let r = DVector::from_column_slice(hr.column(width).as_slice());
-        update(state, FIRST_COLUMN, &h, &r, "MSCKF update")?;
-        Ok(stats)
+        let change = update(state, FIRST_COLUMN, &h, &r, "MSCKF update", held)?;
+        Ok((stats, Some(change)))
     }
 
     /// Builds, projects and gates the rows of one feature, appending them to `stacked`.

@@ -2,6 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 use vicalib_shared::estimate::EstimatedBlocks;
+use vicalib_shared::monitor::information::InformationMonitorConfig;
 
 /// Settings of the sliding-window smoother.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -35,6 +36,9 @@ pub struct SmootherConfig {
     pub bounds: CalibrationBounds,
     /// 1-sigma of the prior on the first keyframe.
     pub initial_state_sigma: StateSigma,
+    /// The information monitor and the protection of weak calibration directions (issue #8; its
+    /// `window` is the filter's: the smoother judges its keyframe window).
+    pub monitor: InformationMonitorConfig,
 }
 
 impl Default for SmootherConfig {
@@ -52,6 +56,7 @@ impl Default for SmootherConfig {
             estimate: EstimatedBlocks::default(),
             bounds: CalibrationBounds::default(),
             initial_state_sigma: StateSigma::default(),
+            monitor: InformationMonitorConfig::default(),
         }
     }
 }
@@ -124,6 +129,13 @@ impl SmootherConfig {
                 return Err(format!("smoother {name} must be positive, got {value}"));
             }
         }
+        self.monitor.validate()?;
+        let bounded = self.bounds.p_ci.is_some() || self.bounds.t_d.is_some();
+        if self.monitor.protect && bounded {
+            return Err(
+                "smoother monitor.protect cannot be combined with calibration bounds (the held step is not box-constrained)".into(),
+            );
+        }
         let intervals = self
             .bounds
             .p_ci
@@ -138,5 +150,27 @@ impl SmootherConfig {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn protection_is_off_by_default_and_refuses_bounds() {
+        let config: SmootherConfig =
+            serde_json::from_str(r#"{"monitor": {"protect": true}}"#).unwrap();
+        assert!(config.monitor.protect && config.validate().is_ok());
+        assert!(!SmootherConfig::default().monitor.is_active());
+        let bounded = SmootherConfig {
+            bounds: CalibrationBounds {
+                t_d: Some([0.0, 0.1]),
+                p_ci: None,
+            },
+            ..config
+        };
+        let error = bounded.validate().unwrap_err();
+        assert!(error.contains("monitor.protect"), "{error}");
     }
 }

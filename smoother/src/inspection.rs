@@ -14,6 +14,7 @@
 use crate::linear::symmetric_eigen;
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
+use vicalib_shared::monitor::information::{diagonal_scale, marginal_information};
 
 /// Eigenvalues of the scaled information below this fraction of the largest count as zero (the
 /// singular values of the whitened, scaled Jacobian below 1e-5 of the largest). The rule of the
@@ -96,14 +97,7 @@ pub fn inspect_relative_to(
     calibration: usize,
 ) -> Option<Spectrum> {
     let n = h.nrows();
-    let scale = DVector::from_fn(n, |i, _| {
-        let d = reference[(i, i)];
-        if d > 0.0 {
-            1.0 / d.sqrt()
-        } else {
-            1.0
-        }
-    });
+    let scale = diagonal_scale(reference);
     let scaled = DMatrix::from_fn(n, n, |i, j| {
         0.5 * (h[(i, j)] + h[(j, i)]) * scale[i] * scale[j]
     });
@@ -129,7 +123,7 @@ pub fn inspect_relative_to(
     let marginal = BLOCKS
         .iter()
         .map(|&(name, offset, size)| {
-            marginal_information(&scaled, &scale, calibration + offset, size, name)
+            block_marginal(h, reference, &scale, calibration + offset, size, name)
         })
         .collect::<Option<Vec<_>>>()?;
     Some(Spectrum {
@@ -142,38 +136,27 @@ pub fn inspect_relative_to(
     })
 }
 
-/// `M = H_bb - H_br H_rr^+ H_rb` for the block at `offset..offset+size`, computed on the scaled matrix
-/// (pseudo-inverse by the rank rule) and returned in the block's units: `M = D_b^1/2 Ms D_b^1/2`.
-fn marginal_information(
-    scaled: &DMatrix<f64>,
+/// `M = H_bb - H_br H_rr^+ H_rb` for the block at `offset..offset+size` (the shared
+/// [`marginal_information`] on `h` scaled by `scale`, pseudo-inverse by the rank rule), in the
+/// block's units, with its eigenvalues relative to the block's scale, `D_b^-1/2 M D_b^-1/2`.
+fn block_marginal(
+    h: &DMatrix<f64>,
+    reference: &DMatrix<f64>,
     scale: &DVector<f64>,
     offset: usize,
     size: usize,
     name: &'static str,
 ) -> Option<BlockMarginal> {
-    let n = scaled.nrows();
-    let rest: Vec<usize> = (0..n)
-        .filter(|i| !(offset..offset + size).contains(i))
-        .collect();
-    let h_rr = DMatrix::from_fn(rest.len(), rest.len(), |i, j| scaled[(rest[i], rest[j])]);
-    let h_rb = DMatrix::from_fn(rest.len(), size, |i, j| scaled[(rest[i], offset + j)]);
-    let (values, vectors) = symmetric_eigen(&h_rr)?;
-    let largest = values.iter().copied().fold(0.0, f64::max);
-    let mut projected = vectors.transpose() * &h_rb;
-    for (k, v) in values.iter().enumerate() {
-        let inverse = if *v > RELATIVE_EIGENVALUE_TOLERANCE * largest {
-            1.0 / v
-        } else {
-            0.0
-        };
-        projected.row_mut(k).scale_mut(inverse.sqrt());
-    }
-    let h_bb = DMatrix::from_fn(size, size, |i, j| scaled[(offset + i, offset + j)]);
-    let m_scaled = h_bb - projected.transpose() * projected;
-    let (relative_eigenvalues, _) = symmetric_eigen(&m_scaled)?;
-    let m = DMatrix::from_fn(size, size, |i, j| {
-        m_scaled[(i, j)] / (scale[offset + i] * scale[offset + j])
+    let m = marginal_information(
+        h,
+        reference,
+        offset..offset + size,
+        RELATIVE_EIGENVALUE_TOLERANCE,
+    )?;
+    let m_scaled = DMatrix::from_fn(size, size, |i, j| {
+        m[(i, j)] * scale[offset + i] * scale[offset + j]
     });
+    let (relative_eigenvalues, _) = symmetric_eigen(&m_scaled)?;
     let (values, vectors) = symmetric_eigen(&m)?;
     Some(BlockMarginal {
         block: name,

@@ -12,7 +12,8 @@
 //! - `normal_equations`: the reduced system (features eliminated in pose space);
 //! - `solver`, `bounded`: Levenberg-Marquardt, the box-constrained step (clarabel);
 //! - `marginalization`, `prior`: the oldest keyframe into a first-estimate linear prior;
-//! - [`inspection`]: spectrum, rank, nullspace and marginal information of the window.
+//! - [`inspection`]: spectrum, rank, nullspace and marginal information of the window;
+//! - `protection`: the information monitor and the step that holds weak calibration directions.
 
 mod bounded;
 mod config;
@@ -25,6 +26,7 @@ mod linear;
 mod marginalization;
 mod normal_equations;
 mod prior;
+mod protection;
 mod run;
 mod smoother;
 mod solver;
@@ -36,6 +38,6 @@ mod window;
 
 pub use config::{CalibrationBounds, SmootherConfig, StateSigma};
 pub use error::SmootherError;
-pub use run::run_smoother;
+pub use run::{run_smoother, run_smoother_with_flags};
 pub use smoother::Smoother;
 pub use solver::SolveReport;

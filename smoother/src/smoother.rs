@@ -10,6 +10,7 @@ use crate::linear::Cholesky;
 use crate::marginalization::marginalize_oldest;
 use crate::normal_equations::{linearize, Context, FeatureSet, NormalEquations, Scope};
 use crate::prior::Prior;
+use crate::protection::{window_flags, HeldBasis};
 use crate::solver::{fixed_indices, hold_fixed, solve, SolveReport};
 use crate::window::{GlobalPoseLink, Keyframe, Window, KEYFRAME_DIM};
 use crate::SmootherError;
@@ -18,6 +19,7 @@ use std::collections::BTreeMap;
 use vicalib_shared::dataset::{Dataset, Frame};
 use vicalib_shared::estimate::{CalibrationCovariance, EstimateSample, PoseCovariance};
 use vicalib_shared::imu::{interpolate, propagate, ImuFactor, Preintegrated};
+use vicalib_shared::monitor::information::InformationFlag;
 use vicalib_shared::sensors::ImuPose;
 use vicalib_shared::state::{index, Calibration};
 
@@ -36,6 +38,10 @@ pub struct Smoother<'a> {
     next_keyframe: u64,
     /// Normal equations at the estimates of the last solve.
     last: Option<NormalEquations>,
+    /// The monitor's latest verdict (held in the next solve when protection is on).
+    current: Vec<InformationFlag>,
+    /// Every flag raised, in time order.
+    flags: Vec<InformationFlag>,
 }
 
 impl<'a> Smoother<'a> {
@@ -56,6 +62,8 @@ impl<'a> Smoother<'a> {
             next_global: 0,
             next_keyframe: 0,
             last: None,
+            current: Vec::new(),
+            flags: Vec::new(),
         })
     }
 
@@ -154,12 +162,51 @@ impl<'a> Smoother<'a> {
         activate(&self.context, window, self.config.min_observations);
     }
 
-    /// Solves the window (Levenberg-Marquardt, [`crate::solver`]).
+    /// Solves the window (Levenberg-Marquardt, [`crate::solver`]), holding the directions of the
+    /// monitor's latest verdict when protection is on, then gives the monitor's verdict on the
+    /// solved window when it is active ([`crate::protection`]).
     pub fn solve(&mut self) -> Result<SolveReport, SmootherError> {
         let window = self.window.as_mut().ok_or(SmootherError::NoFrames)?;
-        let (report, system) = solve(&self.context, window, &self.config)?;
+        let monitor = self.config.monitor;
+        let held = monitor
+            .protect
+            .then(|| HeldBasis::new(&self.current, window.calibration_offset()))
+            .flatten();
+        let (report, system) = solve(&self.context, window, &self.config, held.as_ref())?;
+        let reference = system.h.clone();
         self.last = Some(system);
+        if monitor.is_active() {
+            self.monitor(&reference)?;
+        }
         Ok(report)
+    }
+
+    /// The verdict on the window's measurement information, `reference` its information with the
+    /// prior at the same estimates.
+    fn monitor(&mut self, reference: &DMatrix<f64>) -> Result<(), SmootherError> {
+        let (Some(window), Some(h)) = (&self.window, self.information(false)?) else {
+            return Ok(());
+        };
+        let t = window.keyframes.last().map_or(0.0, |k| k.t);
+        let monitor = &self.config.monitor;
+        let sigmas = monitor.reference_sigmas(&self.dataset.sensor.calibration_initial);
+        let offset = window.calibration_offset();
+        let estimated = &self.config.estimate;
+        self.current = window_flags(t, reference, &h, offset, estimated, &sigmas, monitor.ratio)
+            .ok_or(SmootherError::Singular)?;
+        self.flags.extend_from_slice(&self.current);
+        Ok(())
+    }
+
+    /// Every weak-direction flag the monitor raised (one per direction per solve; empty when the
+    /// monitor is off).
+    pub fn flags(&self) -> &[InformationFlag] {
+        &self.flags
+    }
+
+    /// Moves the flags out.
+    pub fn take_flags(&mut self) -> Vec<InformationFlag> {
+        std::mem::take(&mut self.flags)
     }
 
     /// Marginalizes the oldest keyframe once the window holds `config.window` keyframes.

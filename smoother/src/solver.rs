@@ -14,6 +14,7 @@ use crate::bounded::{bounded_step, within, StepBound};
 use crate::config::SmootherConfig;
 use crate::linear::Cholesky;
 use crate::normal_equations::{cost, linearize, Context, FeatureSet, NormalEquations, Scope};
+use crate::protection::HeldBasis;
 use crate::window::{Window, TD};
 use crate::SmootherError;
 use nalgebra::{DMatrix, DVector};
@@ -115,12 +116,15 @@ fn refresh_preintegration(
     Ok(())
 }
 
-/// A step of the damped system: `None` when the damped matrix is not positive definite.
+/// A step of the damped system: `None` when the damped matrix is not positive definite. With
+/// `held`, the step is orthogonal to the held calibration directions ([`crate::protection`]; the
+/// config keeps it from meeting `bounds`).
 fn damped_step(
     system: &NormalEquations,
     fixed: &[usize],
     bounds: &[StepBound],
     lambda: f64,
+    held: Option<&HeldBasis>,
 ) -> Result<Option<(DVector<f64>, bool)>, SmootherError> {
     let mut h = system.h.clone();
     let mut b = system.b.clone();
@@ -129,12 +133,19 @@ fn damped_step(
         h[(i, i)] += lambda * h[(i, i)].max(floor);
     }
     hold_fixed(&mut h, &mut b, fixed);
+    if let Some(held) = held {
+        held.rotate(&mut h, &mut b);
+        hold_fixed(&mut h, &mut b, &held.held_indices());
+    }
     let Some(chol) = Cholesky::new(&h) else {
         return Ok(None);
     };
     let mut dx = DMatrix::from_column_slice(b.len(), 1, (-b).as_slice());
     chol.solve_in_place(&mut dx);
-    let dx = dx.column(0).into_owned();
+    let mut dx = dx.column(0).into_owned();
+    if let Some(held) = held {
+        held.unrotate(&mut dx);
+    }
     if within(&dx, bounds) {
         return Ok(Some((dx, false)));
     }
@@ -169,12 +180,13 @@ fn retract(
     }
 }
 
-/// Runs Levenberg-Marquardt on the window; returns the report and the normal equations at the final
-/// estimates (for the covariance).
+/// Runs Levenberg-Marquardt on the window, no step along `held`; returns the report and the normal
+/// equations at the final estimates (for the covariance).
 pub(crate) fn solve(
     context: &Context,
     window: &mut Window,
     config: &SmootherConfig,
+    held: Option<&HeldBasis>,
 ) -> Result<(SolveReport, NormalEquations), SmootherError> {
     let scope = Scope::Window { prior: true };
     refresh_preintegration(context, window, config)?;
@@ -193,7 +205,7 @@ pub(crate) fn solve(
         let bounds = step_bounds(window, config);
         let mut accepted = None;
         while lambda < MAX_DAMPING {
-            let Some((dx, bounded)) = damped_step(&system, &fixed, &bounds, lambda)? else {
+            let Some((dx, bounded)) = damped_step(&system, &fixed, &bounds, lambda, held)? else {
                 lambda *= 10.0;
                 continue;
             };

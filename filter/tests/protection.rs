@@ -1,0 +1,89 @@
+//! The information monitor and the protection of the MSCKF (issue #8) on 12 s of simulated data of
+//! the paper setup: a one-axis rotation flags `p_CI` along the axis, random motion flags nothing
+//! after the first window, and, started near the truth with a small sigma (as after a random
+//! segment), protection holds the calibration along the flagged axis.
+
+mod common;
+
+use common::dataset;
+use vicalib_filter::{run_msckf_with_flags, MsckfConfig};
+use vicalib_shared::dataset::Dataset;
+use vicalib_shared::estimate::{evaluate, Evaluation};
+use vicalib_shared::monitor::information::{CalibrationBlock, InformationFlag, ReferenceSigmas};
+use vicalib_shared::monitor::two_stage::{
+    compare_protection, flags_along, last_flag, monitor_against, Comparison, DEGENERATE_MOTIONS,
+};
+use vicalib_shared::sim::SimConfig;
+use vicalib_shared::trajectory::Motion;
+
+const DURATION: f64 = 12.0;
+
+/// The monitor on, relative to the simulator's default prior (the sigmas before any calibration).
+fn config(protect: bool) -> MsckfConfig {
+    let reference = ReferenceSigmas::of(&SimConfig::default().calibration_initial);
+    MsckfConfig {
+        monitor: monitor_against(reference, protect),
+        ..MsckfConfig::default()
+    }
+}
+
+fn run(data: &Dataset, protect: bool) -> (Evaluation, Vec<InformationFlag>) {
+    let (run, flags) = run_msckf_with_flags(data, &config(protect), |_, _| {}).unwrap();
+    let truth = data.sensor.calibration_truth.unwrap();
+    let initial = &data.sensor.calibration_initial.guess;
+    (
+        evaluate(&run, &data.groundtruth, &truth, initial).unwrap(),
+        flags,
+    )
+}
+
+/// `motion` started near the truth, run without and with protection.
+fn two_stage(motion: Motion, duration: f64) -> (Comparison, Vec<InformationFlag>) {
+    compare_protection(dataset(motion, duration, 0), run).unwrap()
+}
+
+#[test]
+fn one_axis_rotation_flags_the_translation_along_the_axis() {
+    // The rotation axis is the IMU y axis; R_CI is the identity.
+    let data = dataset(Motion::OneAxisRotation, DURATION, 0);
+    let (_, flags) = run(&data, false);
+    let t0 = data.groundtruth[0].t;
+    let (late, along) = flags_along(&flags, t0 + 2.0, CalibrationBlock::Translation, 1);
+    let verdicts = data.frames.iter().filter(|f| f.stamp > t0 + 2.1).count();
+    assert!(
+        late + 2 >= verdicts && along,
+        "{late} flags, {verdicts} frames"
+    );
+}
+
+#[test]
+fn random_motion_flags_nothing_after_the_first_second() {
+    let data = dataset(Motion::Random, DURATION, 0);
+    let (_, flags) = run(&data, false);
+    let last = last_flag(&flags).expect("the first window starts weak");
+    assert!(last < data.groundtruth[0].t + 1.0, "flag at {last} s");
+}
+
+/// Measured (seed 0): translation error 2.062 mm at the start, 2.012 mm at the end without
+/// protection, 2.004 mm with; along the axis it moves by 1.1e-5 m without, 8e-8 m with.
+#[test]
+fn protection_holds_the_translation_along_the_axis_of_a_one_axis_rotation() {
+    let (c, flags) = two_stage(Motion::OneAxisRotation, DURATION);
+    assert!(!flags.is_empty());
+    let [start, free, held] = c.along;
+    println!("{c:?}");
+    assert!((held - start).abs() < 1e-5, "held: {start} -> {held}");
+    assert!((free - start).abs() > 1e-5, "free: {start} -> {free}");
+    assert!(c.held[1] <= 1.1 * c.start[1], "{c:?}");
+}
+
+/// The table of docs/MONITOR_information.md (filter rows):
+/// `cargo test -p vicalib-filter --release --test protection -- --ignored --nocapture`.
+#[test]
+#[ignore = "a table for the docs, 40 s per run"]
+fn two_stage_table() {
+    for motion in DEGENERATE_MOTIONS {
+        let (c, _) = two_stage(motion, 40.0);
+        println!("{}", c.row(&format!("msckf, {motion:?}")));
+    }
+}

@@ -1,0 +1,168 @@
+//! The two-stage setup of the protection checks: a dataset restarted as after a calibrating segment
+//! (until the chained segment trajectories exist, a degenerate dataset started this way stands for
+//! a degenerate segment that follows a random one).
+
+use crate::dataset::Dataset;
+use crate::estimate::{Evaluation, FinalCalibrationError};
+use crate::geometry::{perturb, Vec3};
+use crate::monitor::information::{
+    CalibrationBlock, InformationFlag, InformationMonitorConfig, ReferenceSigmas,
+};
+use crate::trajectory::Motion;
+
+/// Sets the calibration guess of a simulated `data` about one sigma of a converged filter from the
+/// truth (0.06 deg, 2 mm, 0.1 ms) with sigmas to match (1 mrad, 2 mm, 0.2 ms); `None` without a
+/// known truth.
+pub fn start_near_truth(data: &mut Dataset) -> Option<()> {
+    let truth = data.sensor.calibration_truth?;
+    let prior = &mut data.sensor.calibration_initial;
+    prior.guess.r_ci = perturb(&truth.r_ci, &Vec3::new(0.0006, -0.0008, 0.0004));
+    prior.guess.p_ci = truth.p_ci + Vec3::new(0.001, -0.0015, 0.001);
+    prior.guess.t_d = truth.t_d + 0.1e-3;
+    (prior.sigma_theta, prior.sigma_p, prior.sigma_t_d) = (0.001, 0.002, 2e-4);
+    Some(())
+}
+
+/// The monitor on (`protect` or detection only), judging the information against `reference`
+/// (the sigmas before any calibration) rather than the tight restart prior.
+pub fn monitor_against(reference: ReferenceSigmas, protect: bool) -> InformationMonitorConfig {
+    InformationMonitorConfig {
+        detect: true,
+        protect,
+        reference: Some(reference),
+        ..InformationMonitorConfig::default()
+    }
+}
+
+/// The degenerate motions of the protection table.
+pub const DEGENERATE_MOTIONS: [Motion; 4] = [
+    Motion::OneAxisRotation,
+    Motion::CircularPlanar,
+    Motion::StraightLine,
+    Motion::ConstantRateAccel,
+];
+
+/// Restarts `data` near the truth ([`start_near_truth`]) and compares the runs of `run(data,
+/// protect)` without and with protection, along the IMU y axis; also returns the protected run's
+/// flags. `None` without a known truth.
+pub fn compare_protection(
+    mut data: Dataset,
+    run: impl Fn(&Dataset, bool) -> (Evaluation, Vec<InformationFlag>),
+) -> Option<(Comparison, Vec<InformationFlag>)> {
+    start_near_truth(&mut data)?;
+    let (free, _) = run(&data, false);
+    let (held, flags) = run(&data, true);
+    Some((Comparison::new(&free, &held, 1), flags))
+}
+
+/// The flags after IMU time `after`: how many there are, and whether every one is of `block` with
+/// a direction within 8 deg (`|cos| > 0.99`) of the axis `axis` of the block.
+pub fn flags_along(
+    flags: &[InformationFlag],
+    after: f64,
+    block: CalibrationBlock,
+    axis: usize,
+) -> (usize, bool) {
+    let late = flags.iter().filter(|f| f.t > after);
+    let along = |f: &InformationFlag| f.block == block && f.direction[axis].abs() > 0.99;
+    (late.clone().count(), late.into_iter().all(along))
+}
+
+/// The IMU time of the last flag (`None` without flags).
+pub fn last_flag(flags: &[InformationFlag]) -> Option<f64> {
+    flags.iter().map(|f| f.t).reduce(f64::max)
+}
+
+/// Error norms of each block, `[rotation (deg), translation (m), |t_d| (s)]`.
+pub fn block_errors(e: &FinalCalibrationError) -> [f64; 3] {
+    [e.rotation_deg, e.translation_norm_m, e.time_offset_s.abs()]
+}
+
+/// The start and end errors of a pair of runs on the same data, without and with protection.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Comparison {
+    /// [`block_errors`] at the start (the same for both runs).
+    pub start: [f64; 3],
+    pub free: [f64; 3],
+    pub held: [f64; 3],
+    /// The translation error along the IMU axis `axis` of [`Comparison::new`]: start, free, held.
+    pub along: [f64; 3],
+}
+
+impl Comparison {
+    pub fn new(free: &Evaluation, held: &Evaluation, axis: usize) -> Self {
+        let along = |e: &FinalCalibrationError| e.translation_m[axis];
+        Self {
+            start: block_errors(&held.initial_calibration_error),
+            free: block_errors(&free.final_calibration_error),
+            held: block_errors(&held.final_calibration_error),
+            along: [
+                along(&held.initial_calibration_error),
+                along(&free.final_calibration_error),
+                along(&held.final_calibration_error),
+            ],
+        }
+    }
+
+    /// A markdown row: `label`, then per block the end/start ratios without and with protection.
+    pub fn row(&self, label: &str) -> String {
+        let mut row = format!("| {label} |");
+        for b in 0..3 {
+            let ratio = |end: f64| end / self.start[b];
+            row += &format!(" {:.2} | {:.2} |", ratio(self.free[b]), ratio(self.held[b]));
+        }
+        row
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::rotation_error;
+    use crate::sim::{simulate, SimConfig};
+
+    #[test]
+    fn the_restart_is_near_the_truth_with_tight_sigmas() {
+        let config = SimConfig {
+            duration: Some(1.0),
+            ..SimConfig::default()
+        };
+        let mut data = simulate(&config).unwrap();
+        start_near_truth(&mut data).unwrap();
+        let truth = data.sensor.calibration_truth.unwrap();
+        let prior = &data.sensor.calibration_initial;
+        let angle = rotation_error(&prior.guess.r_ci, &truth.r_ci).norm();
+        assert!((angle - 0.0010770).abs() < 1e-6, "{angle}");
+        assert!(((prior.guess.p_ci - truth.p_ci).norm() - 0.0020616).abs() < 1e-6);
+        assert!(prior.sigma_p < 0.003);
+        let reference = ReferenceSigmas::of(&config.calibration_initial);
+        let monitor = monitor_against(reference, true);
+        assert_eq!(monitor.reference_sigmas(prior), reference);
+    }
+
+    #[test]
+    fn flags_along_an_axis_and_the_row_of_a_comparison() {
+        let flag = |t, direction| InformationFlag {
+            t,
+            block: CalibrationBlock::Translation,
+            direction,
+            information: 0.0,
+            prior_information: 1.0,
+        };
+        let flags = [flag(0.5, [1.0, 0.0, 0.0]), flag(2.5, [0.0, -1.0, 0.0])];
+        let translation = CalibrationBlock::Translation;
+        assert_eq!(flags_along(&flags, 1.0, translation, 1), (1, true));
+        assert_eq!(flags_along(&flags, 0.0, translation, 1), (2, false));
+        assert_eq!(last_flag(&flags), Some(2.5));
+        let c = Comparison {
+            start: [1.0, 2.0, 4.0],
+            free: [2.0, 2.0, 1.0],
+            held: [1.0, 1.0, 4.0],
+            along: [0.0; 3],
+        };
+        assert_eq!(
+            c.row("x"),
+            "| x | 2.00 | 1.00 | 1.00 | 0.50 | 0.25 | 1.00 |"
+        );
+    }
+}
