@@ -2,6 +2,7 @@
 
 pub mod aggregate;
 pub mod job;
+pub mod monitor;
 pub mod pipeline;
 pub mod plots;
 pub mod prediction;

@@ -10,7 +10,7 @@ use vicalib_experiments::tables::contrast_markdown;
 
 #[derive(Args, Debug)]
 pub struct ExperimentArgs {
-    /// A built-in scenario (compare, paper-sim, td-zero), a scenario TOML file, or `merge`.
+    /// A built-in scenario (compare, paper-sim, td-zero, monitor), a scenario TOML file, or `merge`.
     pub name: String,
     /// With `merge`: the shard directories to join.
     pub dirs: Vec<PathBuf>,
@@ -49,6 +49,15 @@ pub fn run(args: ExperimentArgs) -> CliResult {
     let out = args
         .out
         .ok_or_else(|| format!("experiment {}: --out DIR is required", args.name))?;
+    if args.name == "monitor" {
+        // The motion monitor's detection experiment: its own scenario model (a chained sequence).
+        let scenario = vicalib_experiments::monitor::MonitorScenario::builtin();
+        print!(
+            "{}",
+            vicalib_experiments::monitor::run_monitor_experiment(&scenario, args.runs, &out)?
+        );
+        return Ok(());
+    }
     let scenario = Scenario::load(&args.name)?;
     let options = StudyOptions {
         runs: args.runs,

@@ -4,10 +4,11 @@
 use super::CliResult;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
-use vicalib_filter::{run_msckf_with_progress, MsckfConfig};
+use vicalib_filter::{run_msckf_with_flags, MsckfConfig};
 use vicalib_shared::dataset::{read_dataset, Dataset};
 use vicalib_shared::estimate::{evaluate, output::write_run_output, RunHistory};
-use vicalib_smoother::{run_smoother, SmootherConfig};
+use vicalib_shared::monitor::{self, information::InformationFlag, MotionMonitorConfig};
+use vicalib_smoother::{run_smoother_with_flags, SmootherConfig};
 
 /// The estimators `run` can select.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -42,15 +43,24 @@ struct RunConfig {
     msckf: MsckfConfig,
     #[serde(default)]
     smoother: SmootherConfig,
+    /// The motion monitor's settings (`degeneracy.csv`).
+    #[serde(default)]
+    monitor: MotionMonitorConfig,
 }
 
 pub fn run(args: &RunArgs) -> CliResult {
     let config = read_config(args.config.as_deref())?;
+    if let Some(path) = &args.config {
+        config
+            .monitor
+            .validate()
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+    }
     let dataset = read_dataset(&args.data).map_err(|e| e.to_string())?;
-    let history = match args.estimator {
+    let (history, flags) = match args.estimator {
         Estimator::Msckf => run_with_progress_bar(&dataset, &config.msckf)?,
         Estimator::Smoother => {
-            run_smoother(&dataset, &config.smoother).map_err(|e| e.to_string())?
+            run_smoother_with_flags(&dataset, &config.smoother).map_err(|e| e.to_string())?
         }
     };
     let evaluation = dataset.sensor.calibration_truth.and_then(|truth| {
@@ -63,6 +73,7 @@ pub fn run(args: &RunArgs) -> CliResult {
     });
     write_run_output(&args.out, &history, evaluation.as_ref())
         .map_err(|e| format!("writing {}: {e}", args.out.display()))?;
+    write_monitor(&args.out, &dataset, &history, &flags, &config.monitor)?;
     if let Some(e) = evaluation {
         let f = e.final_calibration_error;
         println!(
@@ -75,6 +86,32 @@ pub fn run(args: &RunArgs) -> CliResult {
             f.time_offset_s
         );
     }
+    Ok(())
+}
+
+/// Both detectors over the run: the motion classifier's events and the estimator's information
+/// flags (empty unless its `monitor.detect` is on) in `degeneracy.csv` in `out`, and the summary on
+/// stdout.
+fn write_monitor(
+    out: &Path,
+    dataset: &Dataset,
+    history: &RunHistory,
+    flags: &[InformationFlag],
+    config: &MotionMonitorConfig,
+) -> CliResult {
+    let report = monitor::monitor_history(dataset, history, config);
+    let mut events = report.events;
+    events.extend(monitor::information_events(flags, report.update_interval));
+    events.sort_by(|a, b| a.t.total_cmp(&b.t));
+    if !flags.is_empty() {
+        println!("information monitor: {} flagged verdicts", flags.len());
+    }
+    monitor::write_degeneracy_csv(out, &events)
+        .map_err(|e| format!("writing {}: {e}", out.join("degeneracy.csv").display()))?;
+    print!(
+        "{}",
+        monitor::summary(&report.stretches, report.global_pose)
+    );
     Ok(())
 }
 
@@ -94,7 +131,10 @@ fn read_config(path: Option<&Path>) -> Result<RunConfig, String> {
 }
 
 /// Runs the MSCKF with a progress bar on stderr when stderr is a terminal.
-fn run_with_progress_bar(dataset: &Dataset, config: &MsckfConfig) -> Result<RunHistory, String> {
+fn run_with_progress_bar(
+    dataset: &Dataset,
+    config: &MsckfConfig,
+) -> Result<(RunHistory, Vec<InformationFlag>), String> {
     let bar = std::io::stderr().is_terminal().then(|| {
         let bar = indicatif::ProgressBar::new(dataset.imu.len() as u64);
         bar.set_style(
@@ -103,7 +143,7 @@ fn run_with_progress_bar(dataset: &Dataset, config: &MsckfConfig) -> Result<RunH
         );
         bar
     });
-    let result = run_msckf_with_progress(dataset, config, |done, _| {
+    let result = run_msckf_with_flags(dataset, config, |done, _| {
         if let Some(bar) = &bar {
             bar.set_position(done as u64);
         }

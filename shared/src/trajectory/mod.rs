@@ -6,10 +6,12 @@
 //!   a position profile (`signal.rs`) and a chain of rotations about fixed axes (`analytic.rs`).
 //! - [`read_tum`] / [`load_tum_trajectory`] (`tum.rs`): validated TUM files, fitted by a
 //!   [`SplineTrajectory`] (`bspline.rs`).
+//! - [`ChainedTrajectory`] (`chained.rs`): primitives chained with smooth transitions, labelled.
 //! - `rotation.rs`: the rates of products of exponentials, shared by both.
 
 mod analytic;
 mod bspline;
+mod chained;
 mod motions;
 mod rotation;
 mod signal;
@@ -19,6 +21,7 @@ mod tum;
 
 pub use analytic::AnalyticTrajectory;
 pub use bspline::{SplineError, SplineTrajectory};
+pub use chained::{ChainConfig, ChainError, ChainSegment, ChainedTrajectory};
 pub use motions::{build_motion, Motion, MotionConfig, MotionConfigError, UnknownMotion};
 pub use tum::{
     load_tum_trajectory, parse_tum, read_tum, PoseSample, TrajectoryLoadError, TumError,

@@ -1,0 +1,289 @@
+//! The motion classifier: which primitive of INTERFACE.md the last `window_s` seconds of motion are.
+//!
+//! Inputs are the IMU samples of the window and the estimator's states in it (orientation, velocity,
+//! biases; [`StateSample`]), so the classifier runs the same on truth and on estimates. With
+//! `w = w_m - b_g` (the latest gyro bias estimate), `v_I = R_IG v_GI`, and per state interval the
+//! global acceleration `a_G = R_GI(mid) (mean a_m - b_a) - g_G` (`R_GI(mid)`: halfway between the two
+//! states' orientations), the window statistics are
+//!
+//! ```text
+//!     S_w = mean(w w^T)          eigenvalues l_1 >= l_2 >= l_3:  rotation axes i with sqrt(l_i) > T_rot
+//!     C_w = cov(w),  C_vI = cov(v_I),  C_vG = cov(v_GI),  C_aG = cov(a_G)   (largest eigenvalue each)
+//!     S_vG = mean(v_GI v_GI^T)   one travel axis when sqrt(l_2(S_vG)) < T_v
+//! ```
+//!
+//! Every threshold is the larger of `noise_multiple` times what the IMU noise alone gives the
+//! statistic and a physical floor (densities `s_g`, `s_a` from the config, IMU period `dt`, state
+//! period `dt_s`, window `W`):
+//!
+//! | threshold | noise term | floor (default) |
+//! |---|---|---|
+//! | `T_rot` (RMS rate per axis) | `s_g / sqrt(dt)` (white rate noise of one sample) | `rotation_floor` 0.05 rad/s |
+//! | `T_dw` (rate variation) | `s_g / sqrt(dt)` | `rate_variation_floor` 0.01 rad/s |
+//! | `T_v` (velocity variation, speed) | `s_a sqrt(W)` (velocity random walk over the window) | `velocity_floor` 0.05 m/s |
+//! | `T_a` (acceleration variation) | `s_a / sqrt(dt_s)` (mean accelerometer noise over a state interval) | `acceleration_floor` 0.1 m/s^2 |
+//!
+//! The decision (first match):
+//!
+//! | rotation axes | condition | class |
+//! |---|---|---|
+//! | 0 | `sqrt(l_max(S_vG)) < T_v` | `static` |
+//! | 0 | `sqrt(l_max(C_vG)) < T_v` | `straight-line` (direction of travel) |
+//! | 0 | otherwise | `pure-translation` |
+//! | 1 | `sqrt(l_max(C_w)) < T_dw` and `sqrt(l_max(C_vI)) < T_v` | `circular-planar` (axis) |
+//! | 1 | `sqrt(l_max(C_w)) < T_dw` and `sqrt(l_max(C_aG)) < T_a` | `constant-rate-accel` (axis) |
+//! | 1 | otherwise | `one-axis-rotation` (axis) |
+//! | 2 | `sqrt(l_2(S_vG)) < T_v` | `one-axis-translation-two-axis-rotation` (normal of the rotation plane) |
+//! | 2, 3 | otherwise | `random` |
+//!
+//! Eigen-decompositions are nalgebra's `symmetric_eigen`.
+
+use serde::{Deserialize, Serialize};
+
+use crate::geometry::{exp_so3, log_so3, Mat3, Rot3, Vec3};
+use crate::imu::{ImuNoise, ImuSample, GRAVITY};
+use crate::state::ImuState;
+use crate::trajectory::Motion;
+
+/// The classifier's settings (TOML table `[monitor]`; every field optional).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MotionMonitorConfig {
+    /// Length of the sliding window (s).
+    pub window_s: f64,
+    /// Multiple of the IMU noise level every threshold is at least.
+    pub noise_multiple: f64,
+    /// Floor of the RMS angular rate about an axis that counts as a rotation (rad/s).
+    pub rotation_floor: f64,
+    /// Floor of the angular-rate standard deviation under which the rate is constant (rad/s).
+    pub rate_variation_floor: f64,
+    /// Floor of the velocity standard deviation under which a velocity is constant, and of the
+    /// RMS speed under which the IMU is static (m/s).
+    pub velocity_floor: f64,
+    /// Floor of the standard deviation of `a_G` under which it is constant (m/s^2).
+    pub acceleration_floor: f64,
+}
+
+impl Default for MotionMonitorConfig {
+    fn default() -> Self {
+        Self {
+            window_s: 1.5,
+            noise_multiple: 5.0,
+            rotation_floor: 0.05,
+            rate_variation_floor: 0.01,
+            velocity_floor: 0.05,
+            acceleration_floor: 0.1,
+        }
+    }
+}
+
+/// The estimator's state at one IMU time, as the classifier reads it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StateSample {
+    /// IMU time (s).
+    pub t: f64,
+    pub state: ImuState,
+}
+
+/// The motion of one window.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Classification {
+    pub motion: Motion,
+    /// Unit vector in {I}: the rotation axis (`one-axis-rotation`, `circular-planar`,
+    /// `constant-rate-accel`; signed along the mean rate), the direction of travel (`straight-line`),
+    /// the normal of the plane of rotation (`one-axis-translation-two-axis-rotation`); `None` otherwise.
+    pub axis: Option<Vec3>,
+}
+
+/// The thresholds of the module table, in their units.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Thresholds {
+    pub rotation: f64,
+    pub rate_variation: f64,
+    pub velocity: f64,
+    pub acceleration: f64,
+}
+
+impl MotionMonitorConfig {
+    /// Checks that every setting is a finite number above zero; the error names the key
+    /// (`monitor.<field>`) and the value found.
+    pub fn validate(&self) -> Result<(), String> {
+        let fields = [
+            ("window_s", self.window_s),
+            ("noise_multiple", self.noise_multiple),
+            ("rotation_floor", self.rotation_floor),
+            ("rate_variation_floor", self.rate_variation_floor),
+            ("velocity_floor", self.velocity_floor),
+            ("acceleration_floor", self.acceleration_floor),
+        ];
+        match fields.iter().find(|(_, v)| !(v.is_finite() && *v > 0.0)) {
+            Some((key, value)) => Err(format!(
+                "key 'monitor.{key}': expected a finite number above zero, found '{value}'"
+            )),
+            None => Ok(()),
+        }
+    }
+
+    /// The thresholds for IMU `noise` sampled every `imu_dt` s and states every `state_dt` s.
+    pub fn thresholds(&self, noise: &ImuNoise, imu_dt: f64, state_dt: f64) -> Thresholds {
+        let k = self.noise_multiple;
+        let rate_noise = noise.gyro_noise_density / imu_dt.sqrt();
+        Thresholds {
+            rotation: (k * rate_noise).max(self.rotation_floor),
+            rate_variation: (k * rate_noise).max(self.rate_variation_floor),
+            velocity: (k * noise.accel_noise_density * self.window_s.sqrt())
+                .max(self.velocity_floor),
+            acceleration: (k * noise.accel_noise_density / state_dt.sqrt())
+                .max(self.acceleration_floor),
+        }
+    }
+}
+
+/// Eigenvalues (descending) and unit eigenvectors of a symmetric 3x3 matrix.
+fn eigen_descending(m: &Mat3) -> [(f64, Vec3); 3] {
+    let eigen = m.symmetric_eigen();
+    let mut pairs: Vec<(f64, Vec3)> = (0..3)
+        .map(|i| {
+            (
+                eigen.eigenvalues[i],
+                eigen.eigenvectors.column(i).into_owned(),
+            )
+        })
+        .collect();
+    pairs.sort_by(|a, b| b.0.total_cmp(&a.0));
+    [pairs[0], pairs[1], pairs[2]]
+}
+
+/// `mean(x x^T)` and the covariance of `vectors` (at least one).
+fn moments(vectors: &[Vec3]) -> (Mat3, Mat3) {
+    let n = vectors.len() as f64;
+    let mean = vectors.iter().sum::<Vec3>() / n;
+    let second = vectors
+        .iter()
+        .fold(Mat3::zeros(), |m, v| m + v * v.transpose())
+        / n;
+    (second, second - mean * mean.transpose())
+}
+
+/// Square root of the largest eigenvalue (a standard deviation or RMS along the widest axis).
+fn spread(m: &Mat3) -> f64 {
+    eigen_descending(m)[0].0.max(0.0).sqrt()
+}
+
+/// `a_G` over each interval between consecutive states, from the IMU samples inside it.
+fn global_accelerations(imu: &[ImuSample], states: &[StateSample]) -> Vec<Vec3> {
+    states
+        .windows(2)
+        .filter_map(|pair| {
+            let (a, b) = (&pair[0], &pair[1]);
+            let inside: Vec<Vec3> = imu
+                .iter()
+                .filter(|s| s.t > a.t && s.t <= b.t)
+                .map(|s| s.a - b.state.b_a)
+                .collect();
+            if inside.is_empty() {
+                return None;
+            }
+            let mean = inside.iter().sum::<Vec3>() / inside.len() as f64;
+            let (r_a, r_b) = (a.state.r_ig.inverse(), b.state.r_ig.inverse());
+            let mid: Rot3 = r_a * exp_so3(&(0.5 * log_so3(&(r_a.inverse() * r_b))));
+            Some(mid * mean - GRAVITY)
+        })
+        .collect()
+}
+
+/// Classifies one window: `imu` the IMU samples in it, `states` the states in it (at least two,
+/// ascending in time; the last one's biases correct the IMU). `None` with fewer than two states or
+/// no IMU sample.
+pub fn classify_window(
+    imu: &[ImuSample],
+    states: &[StateSample],
+    thresholds: &Thresholds,
+) -> Option<Classification> {
+    let last = states.last()?;
+    if states.len() < 2 || imu.is_empty() {
+        return None;
+    }
+    let rates: Vec<Vec3> = imu.iter().map(|s| s.w - last.state.b_g).collect();
+    let (rate_second, rate_cov) = moments(&rates);
+    let rate_axes = eigen_descending(&rate_second);
+    let rotating = rate_axes
+        .iter()
+        .filter(|(l, _)| l.max(0.0).sqrt() > thresholds.rotation)
+        .count();
+    let v_g: Vec<Vec3> = states.iter().map(|s| s.state.v_gi).collect();
+    let v_i: Vec<Vec3> = states.iter().map(|s| s.state.r_ig * s.state.v_gi).collect();
+    let (v_g_second, v_g_cov) = moments(&v_g);
+    let mean_rate = rates.iter().sum::<Vec3>();
+    let signed = |axis: Vec3| {
+        if axis.dot(&mean_rate) < 0.0 {
+            -axis
+        } else {
+            axis
+        }
+    };
+    let class = |motion, axis| Some(Classification { motion, axis });
+    match rotating {
+        0 if spread(&v_g_second) < thresholds.velocity => class(Motion::Static, None),
+        0 if spread(&v_g_cov) < thresholds.velocity => {
+            let mean = v_i.iter().sum::<Vec3>();
+            class(Motion::StraightLine, Some(mean.normalize()))
+        }
+        0 => class(Motion::PureTranslation, None),
+        1 => {
+            let axis = Some(signed(rate_axes[0].1));
+            let constant_rate = spread(&rate_cov) < thresholds.rate_variation;
+            if constant_rate && spread(&moments(&v_i).1) < thresholds.velocity {
+                return class(Motion::CircularPlanar, axis);
+            }
+            let a_g = global_accelerations(imu, states);
+            if constant_rate
+                && !a_g.is_empty()
+                && spread(&moments(&a_g).1) < thresholds.acceleration
+            {
+                return class(Motion::ConstantRateAccel, axis);
+            }
+            class(Motion::OneAxisRotation, axis)
+        }
+        2 if eigen_descending(&v_g_second)[1].0.max(0.0).sqrt() < thresholds.velocity => class(
+            Motion::OneAxisTranslationTwoAxisRotation,
+            Some(rate_axes[2].1),
+        ),
+        _ => class(Motion::Random, None),
+    }
+}
+
+/// One classification per state time once a whole window lies behind it: the stream of windows
+/// `(t - window_s, t]` over `imu` and `states` (both ascending in time). `thresholds` as from
+/// [`MotionMonitorConfig::thresholds`].
+pub fn classify_stream(
+    imu: &[ImuSample],
+    states: &[StateSample],
+    window_s: f64,
+    thresholds: &Thresholds,
+) -> Vec<(f64, Classification)> {
+    let Some(first) = imu.first().map(|s| s.t) else {
+        return Vec::new();
+    };
+    let (mut imu_lo, mut imu_hi, mut state_lo) = (0, 0, 0);
+    let mut out = Vec::new();
+    for (i, now) in states.iter().enumerate() {
+        let t = now.t;
+        if t - window_s < first {
+            continue;
+        }
+        while imu_hi < imu.len() && imu[imu_hi].t <= t {
+            imu_hi += 1;
+        }
+        while imu_lo < imu_hi && imu[imu_lo].t <= t - window_s {
+            imu_lo += 1;
+        }
+        while state_lo < i && states[state_lo].t < t - window_s {
+            state_lo += 1;
+        }
+        if let Some(c) = classify_window(&imu[imu_lo..imu_hi], &states[state_lo..=i], thresholds) {
+            out.push((t, c));
+        }
+    }
+    out
+}

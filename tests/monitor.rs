@@ -1,0 +1,147 @@
+//! The monitor through the binary: `vicalib run` writes `degeneracy.csv` with both detectors'
+//! verdicts and prints its summary; a bad `[monitor]` setting is a one-line error naming the file
+//! and the key.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn vicalib(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_vicalib"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn path(p: &Path) -> &str {
+    p.to_str().expect("a UTF-8 path")
+}
+
+fn simulate_one_axis_rotation(data: &Path) {
+    let sim = vicalib(&[
+        "simulate",
+        "--motion",
+        "one-axis-rotation",
+        "--duration",
+        "6",
+        "--out",
+        path(data),
+    ]);
+    assert!(
+        sim.status.success(),
+        "{}",
+        String::from_utf8_lossy(&sim.stderr)
+    );
+}
+
+/// The data rows of `degeneracy.csv`, split at commas.
+fn degeneracy_rows(out: &Path) -> Vec<Vec<String>> {
+    let csv = std::fs::read_to_string(out.join("degeneracy.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(
+        lines.next(),
+        Some("timestamp_ns,block,direction_x,direction_y,direction_z,reason,information,edge")
+    );
+    lines
+        .map(|l| l.split(',').map(str::to_owned).collect())
+        .collect()
+}
+
+#[test]
+fn run_flags_the_translation_along_the_axis_of_a_one_axis_rotation() {
+    let dir = tempfile::tempdir().unwrap();
+    let (data, out) = (dir.path().join("data"), dir.path().join("out"));
+    simulate_one_axis_rotation(&data);
+    let run = vicalib(&[
+        "run",
+        "--estimator",
+        "msckf",
+        "--data",
+        path(&data),
+        "--out",
+        path(&out),
+    ]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(
+        stdout.contains("motion monitor") && stdout.contains("one-axis-rotation"),
+        "{stdout}"
+    );
+    let rows = degeneracy_rows(&out);
+    assert!(!rows.is_empty());
+    for row in &rows {
+        assert_eq!(row.len(), 8, "{row:?}");
+        assert_eq!(row[1], "translation", "{row:?}");
+        assert_eq!(row[5], "motion:one-axis-rotation");
+        assert_eq!(row[6], "0");
+        // The IMU y axis seen from the camera (the true R_CI is the identity; the estimate is close).
+        let y: f64 = row[3].parse().unwrap();
+        assert!(y.abs() > 0.99, "{row:?}");
+    }
+    assert_eq!(rows.first().unwrap()[7], "start");
+    assert_eq!(rows.last().unwrap()[7], "end");
+
+    let toml = dir.path().join("run.toml");
+    std::fs::write(&toml, "[monitor]\nwindow_s = -1.0\n").unwrap();
+    let bad = vicalib(&[
+        "run",
+        "--estimator",
+        "smoother",
+        "--data",
+        path(&data),
+        "--out",
+        path(&out),
+        "--config",
+        path(&toml),
+    ]);
+    let stderr = String::from_utf8_lossy(&bad.stderr);
+    assert!(!bad.status.success());
+    assert!(
+        stderr.contains("run.toml") && stderr.contains("monitor.window_s"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn run_records_the_information_detector_when_it_is_on() {
+    let dir = tempfile::tempdir().unwrap();
+    let (data, out) = (dir.path().join("data"), dir.path().join("out"));
+    simulate_one_axis_rotation(&data);
+    let toml = dir.path().join("run.toml");
+    std::fs::write(&toml, "[msckf.monitor]\ndetect = true\n").unwrap();
+    let run = vicalib(&[
+        "run",
+        "--estimator",
+        "msckf",
+        "--data",
+        path(&data),
+        "--out",
+        path(&out),
+        "--config",
+        path(&toml),
+    ]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let rows = degeneracy_rows(&out);
+    let information: Vec<&Vec<String>> = rows.iter().filter(|r| r[5] == "information").collect();
+    // Both detectors are recorded.
+    assert!(rows.iter().any(|r| r[5] == "motion:one-axis-rotation"));
+    // After the warm-up (everything is weak while the first window fills), only p_CI along the
+    // rotation axis (IMU y; the true R_CI is the identity) stays below the threshold.
+    let late: Vec<&&Vec<String>> = information
+        .iter()
+        .filter(|r| r[0].parse::<i64>().unwrap() > 2_000_000_000)
+        .collect();
+    assert!(!late.is_empty(), "{rows:?}");
+    for row in late {
+        assert_eq!(row[1], "translation", "{row:?}");
+        assert!(row[3].parse::<f64>().unwrap().abs() > 0.99, "{row:?}");
+        assert!(row[6].parse::<f64>().unwrap() >= 0.0, "{row:?}");
+    }
+}
