@@ -3,35 +3,10 @@
 //! fresh frame), for K = 5, 11, 20, 40 keyframes at 100 features a frame, and 50, 100, 200
 //! features at K = 11. The solve starts from the same state in every iteration (a clone).
 
+mod support;
+
 use criterion::{criterion_group, criterion_main, BatchSize, BenchmarkId, Criterion};
-use vicalib_shared::dataset::Dataset;
-use vicalib_shared::sim::{simulate, SimConfig};
-use vicalib_smoother::{Smoother, SmootherConfig};
-
-fn dataset(features: usize, keyframes: usize) -> Dataset {
-    let mut config = SimConfig {
-        duration: Some(0.3 + 0.2 * keyframes as f64),
-        seed: 4,
-        ..SimConfig::default()
-    };
-    config.features.per_frame = features;
-    simulate(&config).expect("simulation")
-}
-
-/// A smoother whose window is full and has just received a new frame, not yet solved.
-fn ready<'a>(data: &'a Dataset, config: &SmootherConfig) -> Smoother<'a> {
-    let mut smoother = Smoother::new(data, config).expect("config");
-    let frames = &data.frames;
-    let (last, rest) = frames.split_last().expect("frames");
-    for frame in rest {
-        if smoother.add_frame(frame).expect("frame") {
-            smoother.solve().expect("solve");
-            smoother.marginalize_if_full().expect("marginalize");
-        }
-    }
-    assert!(smoother.add_frame(last).expect("frame"));
-    smoother
-}
+use support::{config, dataset, ready};
 
 fn bench_window(c: &mut Criterion) {
     faer::set_global_parallelism(faer::Par::Seq);
@@ -46,12 +21,7 @@ fn bench_window(c: &mut Criterion) {
     ];
     for (keyframes, features) in cases {
         let data = dataset(features, keyframes);
-        let config = SmootherConfig {
-            window: keyframes,
-            ..SmootherConfig::default()
-        };
-        let smoother = ready(&data, &config);
-        assert_eq!(smoother.window_len(), keyframes);
+        let smoother = ready(&data, &config(keyframes));
         let id = BenchmarkId::new(format!("K{keyframes}"), format!("F{features}"));
         group.bench_function(id, |b| {
             b.iter_batched(

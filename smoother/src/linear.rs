@@ -21,8 +21,12 @@ pub(crate) struct Cholesky {
 impl Cholesky {
     /// `None` when `h` is not (numerically) positive definite.
     pub(crate) fn new(h: &DMatrix<f64>) -> Option<Self> {
-        let n = h.nrows();
-        let mut l = h.clone();
+        Self::in_place(h.clone())
+    }
+
+    /// [`Cholesky::new`] of `h`, factored in its own storage (no copy).
+    pub(crate) fn in_place(mut l: DMatrix<f64>) -> Option<Self> {
+        let n = l.nrows();
         let view = MatMut::from_column_major_slice_mut(l.as_mut_slice(), n, n);
         let scratch = factor::cholesky_in_place_scratch::<f64>(n, Par::Seq, Default::default());
         let mut buffer = MemBuffer::new(scratch);
@@ -49,7 +53,7 @@ impl Cholesky {
                 for i in 0..h.nrows() {
                     damped[(i, i)] += eps * h[(i, i)].max(floor);
                 }
-                Self::new(&damped)
+                Self::in_place(damped)
             })
         })
     }

@@ -320,13 +320,16 @@ impl<'a> Smoother<'a> {
         let Some(window) = &self.window else {
             return Ok(None);
         };
-        let c = window.calibration_offset();
+        let (c, Some(newest)) = (window.calibration_offset(), window.keyframes.last()) else {
+            return Ok(None);
+        };
         let (Some(with_prior), Some(measurements_only)) =
             (inspect(&with, c), inspect_relative_to(&without, &with, c))
         else {
             return Err(SmootherError::Singular);
         };
         Ok(Some(HessianReport {
+            end_time: newest.stamp,
             keyframes: window.keyframes.len(),
             with_prior,
             measurements_only,

@@ -137,7 +137,7 @@ fn damped_step(
         held.rotate(&mut h, &mut b);
         hold_fixed(&mut h, &mut b, &held.held_indices());
     }
-    let Some(chol) = Cholesky::new(&h) else {
+    let Some(chol) = Cholesky::in_place(h) else {
         return Ok(None);
     };
     let mut dx = DMatrix::from_column_slice(b.len(), 1, (-b).as_slice());
