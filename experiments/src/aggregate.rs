@@ -1,6 +1,7 @@
 //! Monte-Carlo aggregation: per (motion, sensing, estimator) and calibration block, the final error
 //! over seeds, convergence, average NEES, and the RMSE over time.
 
+use crate::consistency::{block_consistency, null_summaries, NeesBlock, NullSummary};
 use crate::job::Job;
 use crate::result::{JobResult, RunMetrics, Series};
 use crate::scenario::{EstimatorKind, Sensing};
@@ -56,6 +57,15 @@ impl Block {
         error_of(self, &m.initial_error)
     }
 
+    /// The block's NEES block in the consistency table.
+    pub fn nees_block(self) -> NeesBlock {
+        match self {
+            Self::Rotation => NeesBlock::CalibRotation,
+            Self::Translation => NeesBlock::CalibTranslation,
+            Self::TimeOffset => NeesBlock::TimeOffset,
+        }
+    }
+
     fn nees(self, m: &RunMetrics) -> Option<f64> {
         match self {
             Self::Rotation => m.mean_nees.calib_rotation,
@@ -108,6 +118,11 @@ pub struct ContrastRow {
     pub agrees: bool,
     /// Average over seeds of the time-averaged NEES of the block (3, 3 and 1 dof).
     pub anees: Option<f64>,
+    /// Fraction of the update times at which the NEES averaged over seeds lies inside its 95%
+    /// band ([`crate::consistency`]).
+    pub anees_in_band: Option<f64>,
+    /// Information gained along each null vector of the cell (the same in its three block rows).
+    pub null_information: Vec<NullSummary>,
     /// Successful runs aggregated.
     pub runs: usize,
     /// Runs that failed (the estimator stopped with an error).
@@ -143,6 +158,7 @@ pub fn contrast(
         let failed = records.len() - ok.len();
         let global = cell.sensing.global_pose();
         let prediction = predicted(cell.motion, global);
+        let null_information = null_summaries(&records);
         for block in Block::ALL {
             let final_error = mean(ok.iter().map(|m| block.final_error(m))).unwrap_or(f64::NAN);
             let initial_error = mean(ok.iter().map(|m| block.initial_error(m))).unwrap_or(f64::NAN);
@@ -159,6 +175,8 @@ pub fn contrast(
                 predicted_observable,
                 agrees: converged == predicted_observable,
                 anees: mean(ok.iter().filter_map(|m| block.nees(m))),
+                anees_in_band: block_consistency(&records, block.nees_block()).in_band,
+                null_information: null_information.clone(),
                 runs: ok.len(),
                 failed,
             });
@@ -223,6 +241,7 @@ mod tests {
                     ..MeanNees::default()
                 },
                 series: Series::default(),
+                null_information: Vec::new(),
             }),
         }
     }

@@ -1,6 +1,7 @@
 //! vicalib-experiments: scenarios, the Monte-Carlo runner, contrast tables and plots.
 
 pub mod aggregate;
+pub mod consistency;
 pub mod job;
 pub mod monitor;
 pub mod pipeline;

@@ -6,8 +6,11 @@ use crate::scenario::{EstimatorKind, Scenario};
 use std::path::Path;
 use std::time::Instant;
 use vicalib_shared::dataset::Dataset;
+use vicalib_shared::estimate::null_information::{null_information, null_vectors, TrueMotion};
 use vicalib_shared::estimate::{evaluate, RunHistory};
+use vicalib_shared::geometry::Vec3;
 use vicalib_shared::sim::{simulate, SimConfig};
+use vicalib_shared::trajectory::build_motion;
 
 /// The simulation config of a job: the defaults, the scenario's `[simulation]` overrides, then the
 /// job's motion, seed, sensing and the scenario's duration.
@@ -60,6 +63,22 @@ fn metrics(scenario: &Scenario, job: &Job) -> Result<RunMetrics, String> {
     let initial = data.sensor.calibration_initial.guess;
     let evaluation = evaluate(&run, &data.groundtruth, &truth, &initial)
         .ok_or("the estimator produced no estimate")?;
+    let null_information = match &config.trajectory {
+        // A trajectory file has no motion whose null vectors the paper names.
+        Some(_) => Vec::new(),
+        None => {
+            let trajectory =
+                build_motion(config.motion, &config.motion_parameters, config.duration())
+                    .map_err(|e| e.to_string())?;
+            let motion = TrueMotion {
+                trajectory: &trajectory,
+                r_ci: truth.r_ci,
+                axis: Vec3::from(config.motion_parameters.axis).normalize(),
+            };
+            let vectors = null_vectors(job.motion, job.sensing.global_pose());
+            null_information(&run, &vectors, &motion)
+        }
+    };
     Ok(RunMetrics {
         initial_error: evaluation.initial_calibration_error,
         final_error: evaluation.final_calibration_error,
@@ -67,6 +86,7 @@ fn metrics(scenario: &Scenario, job: &Job) -> Result<RunMetrics, String> {
         orientation_rmse_deg: evaluation.orientation_rmse_deg,
         mean_nees: evaluation.mean_nees,
         series: Series::new(&run, &evaluation),
+        null_information,
     })
 }
 

@@ -2,6 +2,7 @@
 //! per axis, and one run's estimate error with its 3-sigma bounds.
 
 use crate::aggregate::{by_cell, rmse_over_time, Cell};
+use crate::consistency::{anees_band, anees_over_time, NeesBlock};
 use crate::result::{JobResult, Series};
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
@@ -150,7 +151,9 @@ fn cell_name(c: &Cell) -> String {
 /// - `rmse-<quantity>-<sensing>-<estimator>.svg`: RMSE over seeds against time, one line per motion;
 /// - `translation-axes-<motion>-<sensing>-<estimator>.svg`: per-axis extrinsic translation RMSE;
 /// - `bounds-<motion>-<sensing>-<estimator>.svg`: the first seed's translation and time-offset errors with
-///   their 3-sigma bounds.
+///   their 3-sigma bounds;
+/// - `anees-<block>-<sensing>-<estimator>.svg`: the NEES averaged over seeds against time with its 95%
+///   band, one line per motion.
 pub fn write_plots(results: &[JobResult], dir: &Path) -> Result<Vec<PathBuf>, String> {
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let cells = by_cell(results);
@@ -192,6 +195,15 @@ pub fn write_plots(results: &[JobResult], dir: &Path) -> Result<Vec<PathBuf>, St
                 &lines,
             )?;
             written.push(path);
+        }
+        for block in NeesBlock::ALL {
+            let path = dir.join(format!(
+                "anees-{}-{sensing}-{estimator}.svg",
+                block.name().replace('_', "-")
+            ));
+            if anees_plot(&path, block, &format!("{sensing}, {estimator}"), members)? {
+                written.push(path);
+            }
         }
     }
     for (cell, records) in &cells {
@@ -310,6 +322,58 @@ pub fn write_plots(results: &[JobResult], dir: &Path) -> Result<Vec<PathBuf>, St
         }
     }
     Ok(written)
+}
+
+/// `log10` of the ANEES of `block` over time, one line per motion of `members`, with the 95% band
+/// of the first motion's number of runs (dashed; [`crate::consistency`]). The log scale keeps a
+/// consistent estimator's band and a diverged block's NEES in one plot. `false` when no member
+/// reports the block.
+fn anees_plot(
+    path: &Path,
+    block: NeesBlock,
+    what: &str,
+    members: &[(&Cell, &Vec<&JobResult>)],
+) -> Result<bool, String> {
+    let mut lines = Vec::new();
+    let mut runs = None;
+    for (cell, records) in members {
+        let series = anees_over_time(records, block);
+        if series.t.is_empty() {
+            continue;
+        }
+        runs.get_or_insert(series.runs);
+        lines.push(Line {
+            name: cell.motion.to_string(),
+            points: series
+                .t
+                .iter()
+                .zip(&series.anees)
+                .map(|(t, a)| (*t, a.log10()))
+                .collect(),
+            dashed: false,
+        });
+    }
+    let Some(runs) = runs else {
+        return Ok(false);
+    };
+    let (lo, hi) = anees_band(block.dof(), runs);
+    let span: Vec<f64> = lines
+        .iter()
+        .flat_map(|l| l.points.iter().map(|p| p.0))
+        .collect();
+    let (t0, t1) = span
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(a, b), &t| (a.min(t), b.max(t)));
+    for (name, v) in [("95% band", hi), ("95% band low", lo)] {
+        lines.push(Line {
+            name: format!("{name}, {runs} runs"),
+            points: vec![(t0, v.log10()), (t1, v.log10())],
+            dashed: true,
+        });
+    }
+    let label = format!("log10 ANEES, {} ({} dof)", block.name(), block.dof());
+    line_plot(path, &format!("{label}, {what}"), &label, &lines)?;
+    Ok(true)
 }
 
 fn first_seed(records: &[&JobResult]) -> u64 {

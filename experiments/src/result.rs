@@ -2,6 +2,7 @@
 
 use crate::job::Job;
 use serde::{Deserialize, Serialize};
+use vicalib_shared::estimate::null_information::NullGain;
 use vicalib_shared::estimate::{Evaluation, FinalCalibrationError, MeanNees, Nees, RunHistory};
 
 /// Per-update series of one run, for the plots and the Monte-Carlo aggregation over time.
@@ -65,6 +66,10 @@ pub struct RunMetrics {
     pub orientation_rmse_deg: f64,
     pub mean_nees: MeanNees,
     pub series: Series,
+    /// Information gained along each null vector of the job's motion and sensing
+    /// (`vicalib_shared::estimate::null_information`); empty in records written before it existed.
+    #[serde(default)]
+    pub null_information: Vec<NullGain>,
 }
 
 /// A job's record: its metrics, or why it failed (a failure is a result, not a lost job).

@@ -2,13 +2,17 @@
 //! merge of shard directories run elsewhere (e.g. as a Slurm job array).
 
 use crate::aggregate::{contrast, ContrastRow};
+use crate::consistency::consistency;
 use crate::job::{enumerate, Job, Shard};
 use crate::pipeline::execute;
 use crate::prediction::predicted_observable;
 use crate::result::JobResult;
 use crate::runner::{jobs_dir, load_result, run_jobs};
 use crate::scenario::Scenario;
-use crate::tables::{contrast_csv, contrast_json, contrast_markdown};
+use crate::tables::{
+    consistency_csv, consistency_json, consistency_markdown, contrast_csv, contrast_json,
+    contrast_markdown, null_information_csv,
+};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use vicalib_shared::atomic::write_atomic;
@@ -101,7 +105,8 @@ pub fn run_study(
     Ok(rows)
 }
 
-/// Writes `contrast.{json,csv,md}` and `plots/` for the records of a whole study.
+/// Writes `contrast.{json,csv,md}`, `consistency.{json,csv,md}`, `null-information.csv` and
+/// `plots/` for the records of a whole study.
 pub fn write_report(results: &[JobResult], out: &Path) -> Result<Vec<ContrastRow>, String> {
     let rows = contrast(results, &predicted_observable);
     let write = |name: &str, text: String| {
@@ -111,6 +116,11 @@ pub fn write_report(results: &[JobResult], out: &Path) -> Result<Vec<ContrastRow
     write("contrast.json", contrast_json(&rows))?;
     write("contrast.csv", contrast_csv(&rows))?;
     write("contrast.md", contrast_markdown(&rows))?;
+    let cells = consistency(results);
+    write("consistency.json", consistency_json(&cells))?;
+    write("consistency.csv", consistency_csv(&cells))?;
+    write("null-information.csv", null_information_csv(&cells))?;
+    write("consistency.md", consistency_markdown(&cells))?;
     crate::plots::write_plots(results, &out.join("plots"))?;
     Ok(rows)
 }

@@ -25,10 +25,18 @@ fn options(threads: usize) -> StudyOptions {
 }
 
 fn tables(dir: &Path) -> Vec<Vec<u8>> {
-    ["contrast.json", "contrast.csv", "contrast.md"]
-        .iter()
-        .map(|f| std::fs::read(dir.join(f)).unwrap())
-        .collect()
+    [
+        "contrast.json",
+        "contrast.csv",
+        "contrast.md",
+        "consistency.json",
+        "consistency.csv",
+        "null-information.csv",
+        "consistency.md",
+    ]
+    .iter()
+    .map(|f| std::fs::read(dir.join(f)).unwrap())
+    .collect()
 }
 
 #[test]

@@ -24,6 +24,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 use vicalib_shared::dataset::Dataset;
+use vicalib_shared::estimate::null_information::information_along;
 use vicalib_shared::estimate::{evaluate, RunHistory};
 use vicalib_shared::imu::GRAVITY;
 use vicalib_shared::state::index;
@@ -109,6 +110,8 @@ pub fn consistency_run(
         settings: serde_json::Value::Null,
         samples: filter.take_estimates(),
         wall_time_s: 0.0,
+        initial_covariance: None,
+        final_covariance: None,
     };
     let evaluation = evaluate(
         &history,
@@ -177,17 +180,8 @@ pub fn summarize(runs: &[RunConsistency], fej: bool) -> ConsistencyReport {
 pub fn yaw_information(state: &FilterState, first_estimates: bool) -> f64 {
     let n = yaw_direction(state, first_estimates);
     let duplicate = |i: usize| i >= CLONES && state.clones[(i - CLONES) / CLONE_DIM].t == state.t;
-    let kept: Vec<usize> = (0..state.dim())
-        .filter(|&i| state.covariance[(i, i)] > 0.0 && !duplicate(i))
-        .collect();
-    let p = DMatrix::from_fn(kept.len(), kept.len(), |r, c| {
-        state.covariance[(kept[r], kept[c])]
-    });
-    let v = DVector::from_iterator(kept.len(), kept.iter().map(|&i| n[i]));
-    match p.cholesky() {
-        Some(chol) => v.dot(&chol.solve(&v)),
-        None => f64::NAN,
-    }
+    let n = DMatrix::from_column_slice(n.len(), 1, n.as_slice());
+    information_along(&state.covariance, &n, |i| !duplicate(i)).map_or(f64::NAN, |a| a[(0, 0)])
 }
 
 /// The yaw direction `N_g` of MODEL.md over the filter's error state.

@@ -33,6 +33,7 @@ pub use config::{InitMode, MsckfConfig};
 pub use error::FilterError;
 pub use msckf::{FilterStats, Msckf, Start};
 
+use state::FilterState;
 use vicalib_shared::dataset::Dataset;
 use vicalib_shared::estimate::RunHistory;
 use vicalib_shared::monitor::information::InformationFlag;
@@ -65,12 +66,15 @@ pub fn run_msckf_with_flags(
     let clock = std::time::Instant::now();
     let start = msckf::start_for(config.init.mode, &dataset.imu, &dataset.groundtruth)?;
     let mut filter = Msckf::new(config, &dataset.sensor, start)?;
+    let initial_covariance = filter.state().map(FilterState::joint_covariance);
     feed_dataset(&mut filter, dataset, progress)?;
     let history = RunHistory {
         estimator: ESTIMATOR.to_owned(),
         settings: serde_json::to_value(config).unwrap_or(serde_json::Value::Null),
         samples: filter.take_estimates(),
         wall_time_s: clock.elapsed().as_secs_f64(),
+        initial_covariance,
+        final_covariance: filter.state().map(FilterState::joint_covariance),
     };
     Ok((history, filter.take_flags()))
 }

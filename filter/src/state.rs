@@ -14,7 +14,9 @@
 
 use nalgebra::{DMatrix, DVector};
 use std::collections::VecDeque;
-use vicalib_shared::estimate::{CalibrationCovariance, EstimateSample, PoseCovariance};
+use vicalib_shared::estimate::{
+    CalibrationCovariance, EstimateSample, JointCovariance, PoseCovariance,
+};
 use vicalib_shared::geometry::{perturb, Vec3};
 use vicalib_shared::sensors::{ImuPose, PoseAtMeasurement};
 use vicalib_shared::state::{index, Calibration, ImuState};
@@ -131,6 +133,18 @@ impl FilterState {
             calibration_covariance: CalibrationCovariance::from(
                 p.fixed_view::<7, 7>(index::THETA_C, index::THETA_C),
             ),
+        }
+    }
+
+    /// The joint covariance of the IMU and calibration errors (the first `CLONES` rows), for the
+    /// null-vector information of `vicalib_shared::estimate::null_information`.
+    pub fn joint_covariance(&self) -> JointCovariance {
+        JointCovariance {
+            t: self.t,
+            covariance: self
+                .covariance
+                .fixed_view::<CLONES, CLONES>(0, 0)
+                .into_owned(),
         }
     }
 

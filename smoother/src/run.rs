@@ -37,6 +37,8 @@ pub fn run_smoother_with_flags(
         settings: serde_json::to_value(config).unwrap_or(serde_json::Value::Null),
         samples,
         wall_time_s: start.elapsed().as_secs_f64(),
+        initial_covariance: smoother.initial_covariance(),
+        final_covariance: smoother.last_joint_covariance(),
     };
     Ok((history, smoother.take_flags()))
 }

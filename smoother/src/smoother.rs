@@ -14,14 +14,44 @@ use crate::protection::{window_flags, HeldBasis};
 use crate::solver::{fixed_indices, hold_fixed, solve, SolveReport};
 use crate::window::{GlobalPoseLink, Keyframe, Window, KEYFRAME_DIM};
 use crate::SmootherError;
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, SMatrix};
 use std::collections::BTreeMap;
 use vicalib_shared::dataset::{Dataset, Frame};
-use vicalib_shared::estimate::{CalibrationCovariance, EstimateSample, PoseCovariance};
+use vicalib_shared::estimate::{
+    CalibrationCovariance, EstimateSample, JointCovariance, PoseCovariance,
+};
 use vicalib_shared::imu::{interpolate, propagate, ImuFactor, Preintegrated};
 use vicalib_shared::monitor::information::InformationFlag;
 use vicalib_shared::sensors::ImuPose;
 use vicalib_shared::state::{index, Calibration};
+
+/// The window, its newest keyframe and a block of the covariance ([`Smoother::newest_marginal`]).
+type NewestMarginal<'w> = (&'w Window, &'w Keyframe, DMatrix<f64>);
+
+/// Rows and columns `wanted` of `h^-1` (regularized Cholesky), symmetrized; zero on `fixed` entries,
+/// which `h` holds fixed (identity rows).
+fn marginal_covariance(
+    h: &DMatrix<f64>,
+    fixed: &[usize],
+    wanted: &[usize],
+) -> Result<DMatrix<f64>, SmootherError> {
+    let mut h = h.clone();
+    let mut b = nalgebra::DVector::zeros(h.nrows());
+    hold_fixed(&mut h, &mut b, fixed);
+    let chol = Cholesky::regularized(&h).ok_or(SmootherError::Singular)?;
+    let mut columns = DMatrix::zeros(h.nrows(), wanted.len());
+    for (j, &i) in wanted.iter().enumerate() {
+        columns[(i, j)] = 1.0;
+    }
+    chol.solve_in_place(&mut columns);
+    Ok(DMatrix::from_fn(wanted.len(), wanted.len(), |i, j| {
+        if fixed.contains(&wanted[i]) || fixed.contains(&wanted[j]) {
+            0.0
+        } else {
+            0.5 * (columns[(wanted[i], j)] + columns[(wanted[j], i)])
+        }
+    }))
+}
 
 /// Keyframes closer than this in IMU time (s) are not added (a frame too close to the last).
 const MIN_KEYFRAME_GAP: f64 = 1e-4;
@@ -42,6 +72,10 @@ pub struct Smoother<'a> {
     current: Vec<InformationFlag>,
     /// Every flag raised, in time order.
     flags: Vec<InformationFlag>,
+    /// The covariance of the initial prior, set with the first keyframe.
+    initial_covariance: Option<JointCovariance>,
+    /// The joint covariance at the estimate of the last step.
+    last_joint_covariance: Option<JointCovariance>,
 }
 
 impl<'a> Smoother<'a> {
@@ -64,6 +98,8 @@ impl<'a> Smoother<'a> {
             last: None,
             current: Vec::new(),
             flags: Vec::new(),
+            initial_covariance: None,
+            last_joint_covariance: None,
         })
     }
 
@@ -99,6 +135,7 @@ impl<'a> Smoother<'a> {
                 });
                 self.push_keyframe(frame, t, sample.w, state);
                 self.next_global = self.dataset.global_poses.partition_point(|g| g.t < t);
+                self.initial_covariance = self.prior_covariance(t)?;
             }
             Some(window) => {
                 let Some(newest) = window.keyframes.last() else {
@@ -227,6 +264,7 @@ impl<'a> Smoother<'a> {
         }
         self.solve()?;
         let sample = self.estimate()?;
+        self.last_joint_covariance = self.joint_covariance()?;
         self.marginalize_if_full()?;
         Ok(sample)
     }
@@ -241,46 +279,85 @@ impl<'a> Smoother<'a> {
         self.window.as_ref().map_or(0, |w| w.keyframes.len())
     }
 
-    /// The newest keyframe with its pose and calibration covariance: blocks of the inverse of the
-    /// reduced Hessian of the last solve (prior included; fixed calibration blocks have zero
-    /// covariance). `None` before a solve.
-    pub fn estimate(&self) -> Result<Option<EstimateSample>, SmootherError> {
+    /// The window, its newest keyframe, and the rows and columns `wanted(k, c)` of the inverse of
+    /// the reduced Hessian of the last solve (prior included; fixed calibration blocks have zero
+    /// covariance), `k` the newest keyframe's offset and `c` the calibration's. `None` before a
+    /// solve.
+    fn newest_marginal(
+        &self,
+        wanted: impl Fn(usize, usize) -> Vec<usize>,
+    ) -> Result<Option<NewestMarginal<'_>>, SmootherError> {
         let (Some(window), Some(system)) = (&self.window, &self.last) else {
             return Ok(None);
         };
         let Some(newest) = window.keyframes.last() else {
             return Ok(None);
         };
-        let fixed = fixed_indices(window, &self.config);
-        let mut h = system.h.clone();
-        let mut b = system.b.clone();
-        hold_fixed(&mut h, &mut b, &fixed);
-        let chol = Cholesky::regularized(&h).ok_or(SmootherError::Singular)?;
         let k = KEYFRAME_DIM * (window.keyframes.len() - 1);
-        let c = window.calibration_offset();
-        let wanted: Vec<usize> = (k + index::THETA..k + index::THETA + 3)
-            .chain(k + index::P..k + index::P + 3)
-            .chain(c..c + 7)
-            .collect();
-        let mut columns = DMatrix::zeros(h.nrows(), wanted.len());
-        for (j, &i) in wanted.iter().enumerate() {
-            columns[(i, j)] = 1.0;
-        }
-        chol.solve_in_place(&mut columns);
-        let block = |i: usize, j: usize| {
-            if fixed.contains(&wanted[i]) || fixed.contains(&wanted[j]) {
-                0.0
-            } else {
-                0.5 * (columns[(wanted[i], j)] + columns[(wanted[j], i)])
-            }
+        let wanted = wanted(k, window.calibration_offset());
+        let fixed = fixed_indices(window, &self.config);
+        let block = marginal_covariance(&system.h, &fixed, &wanted)?;
+        Ok(Some((window, newest, block)))
+    }
+
+    /// The newest keyframe with its pose and calibration covariance ([`Smoother::newest_marginal`]).
+    /// `None` before a solve.
+    pub fn estimate(&self) -> Result<Option<EstimateSample>, SmootherError> {
+        let pose_and_calibration = |k: usize, c: usize| {
+            (k + index::THETA..k + index::THETA + 3)
+                .chain(k + index::P..k + index::P + 3)
+                .chain(c..c + 7)
+                .collect()
+        };
+        let Some((window, newest, block)) = self.newest_marginal(pose_and_calibration)? else {
+            return Ok(None);
         };
         Ok(Some(EstimateSample {
             stamp: newest.stamp,
             t: newest.t,
             imu: newest.state,
-            pose_covariance: PoseCovariance::from_fn(block),
+            pose_covariance: PoseCovariance::from_fn(|i, j| block[(i, j)]),
             calibration: window.calibration,
-            calibration_covariance: CalibrationCovariance::from_fn(|i, j| block(i + 6, j + 6)),
+            calibration_covariance: CalibrationCovariance::from_fn(|i, j| block[(i + 6, j + 6)]),
+        }))
+    }
+
+    /// The joint covariance of the newest keyframe's IMU state and the calibration (MODEL order),
+    /// like [`Smoother::estimate`]. `None` before a solve and after a marginalization
+    /// ([`Smoother::last_joint_covariance`] keeps the one of the last step).
+    pub fn joint_covariance(&self) -> Result<Option<JointCovariance>, SmootherError> {
+        let imu_and_calibration =
+            |k: usize, c: usize| (k..k + KEYFRAME_DIM).chain(c..c + 7).collect();
+        Ok(self
+            .newest_marginal(imu_and_calibration)?
+            .map(|(_, newest, block)| JointCovariance {
+                t: newest.t,
+                covariance: SMatrix::from_fn(|i, j| block[(i, j)]),
+            }))
+    }
+
+    /// The joint covariance of the run's start: the inverse of the initial prior (first keyframe
+    /// and calibration). `None` before the first keyframe.
+    pub fn initial_covariance(&self) -> Option<JointCovariance> {
+        self.initial_covariance
+    }
+
+    /// [`Smoother::joint_covariance`] as it was at the estimate of the last [`Smoother::step`].
+    pub fn last_joint_covariance(&self) -> Option<JointCovariance> {
+        self.last_joint_covariance
+    }
+
+    /// The covariance of a one-keyframe window's prior, at IMU time `t`.
+    fn prior_covariance(&self, t: f64) -> Result<Option<JointCovariance>, SmootherError> {
+        let Some(window) = &self.window else {
+            return Ok(None);
+        };
+        let wanted: Vec<usize> = (0..KEYFRAME_DIM + 7).collect();
+        let fixed = fixed_indices(window, &self.config);
+        let block = marginal_covariance(&window.prior.h, &fixed, &wanted)?;
+        Ok(Some(JointCovariance {
+            t,
+            covariance: SMatrix::from_fn(|i, j| block[(i, j)]),
         }))
     }
 

@@ -283,6 +283,8 @@ mod tests {
             settings: serde_json::Value::Null,
             samples: vec![sample],
             wall_time_s: 0.0,
+            initial_covariance: None,
+            final_covariance: None,
         };
         let ev = evaluate(&run, &truth, &calib, &calib).unwrap();
         let s = &ev.samples[0];

@@ -2,6 +2,7 @@
 //! update with the covariance blocks needed for NEES, and the errors against ground truth.
 
 mod metrics;
+pub mod null_information;
 pub mod output;
 
 pub use metrics::{
@@ -9,7 +10,7 @@ pub use metrics::{
 };
 
 use crate::geometry::Vec3;
-use crate::state::{Calibration, ImuState};
+use crate::state::{index, Calibration, ImuState};
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
@@ -17,6 +18,16 @@ use serde::{Deserialize, Serialize};
 pub type PoseCovariance = SMatrix<f64, 6, 6>;
 /// 7x7 covariance of the calibration error `[theta_c, p_CI, t_d]`.
 pub type CalibrationCovariance = SMatrix<f64, 7, 7>;
+
+/// Joint covariance of the IMU and calibration errors `[IMU 15, theta_c, p_CI, t_d]` (MODEL.md
+/// state order, `index::BASE_DIM` rows) at one IMU time: the part of an estimator's covariance the
+/// null-vector information ([`null_information`]) needs. Blocks held fixed have zero rows.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct JointCovariance {
+    /// IMU time (s) at which the covariance holds.
+    pub t: f64,
+    pub covariance: SMatrix<f64, { index::BASE_DIM }, { index::BASE_DIM }>,
+}
 
 /// Which calibration blocks an estimator estimates; a block not estimated is held at its initial guess.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -80,4 +91,10 @@ pub struct RunHistory {
     pub samples: Vec<EstimateSample>,
     /// Wall-clock time of the run (s).
     pub wall_time_s: f64,
+    /// The joint covariance the estimator started from (its prior), when it reports it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub initial_covariance: Option<JointCovariance>,
+    /// The joint covariance of its last estimate.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub final_covariance: Option<JointCovariance>,
 }

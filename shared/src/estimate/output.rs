@@ -129,6 +129,8 @@ mod tests {
             settings: serde_json::json!({"window": 11}),
             samples: vec![sample],
             wall_time_s: 0.5,
+            initial_covariance: None,
+            final_covariance: None,
         }
     }
 

@@ -42,7 +42,7 @@ pub use finite_difference::{measurements, numerical_jacobian};
 pub use identifiability::{BlockRanks, CalibrationDirection, CalibrationNull};
 pub use markdown::markdown;
 pub use matrix::{observability_matrix, StackedMatrix};
-pub use null_vectors::PaperVector;
+pub use null_vectors::{PaperVector, VectorPoint};
 pub use nullspace::{Equilibration, Nullspace, MIN_GAP, MIN_MARGIN, RANK_THRESHOLD};
 pub use report::{analyze_motion, CaseReport, IntegrationError, RouteComparison, RowResiduals};
 pub use scenario::{AnalysisConfig, Frame, Scenario};

@@ -19,10 +19,10 @@
 use faer::{Mat, MatRef};
 use serde::{Deserialize, Serialize};
 
-use crate::geometry::{skew, Mat3, Vec3};
+use crate::geometry::{skew, Mat3, Rot3, Vec3};
 use crate::imu::GRAVITY;
 use crate::state::index;
-use crate::trajectory::Trajectory;
+use crate::trajectory::{Kinematics, Trajectory};
 
 use super::nullspace::Equilibration;
 use super::subspace::{column_space, spectral_norm};
@@ -82,57 +82,121 @@ impl PaperVector {
         }
     }
 
-    /// The vector (columns) for `scenario`, `state_dim x c`, physical units (module table).
-    pub fn build(self, scenario: &Scenario) -> Mat<f64> {
-        let x = &scenario.initial;
-        let r_ci = *scenario.calibration.r_ci.matrix();
-        let r_ig = *x.r_ig.matrix();
-        let k0 = scenario.trajectory.kinematics(scenario.t0);
-        let (w, a_g) = (k0.w_i, k0.a_gi);
-        let columns = match self {
+    /// Number of columns: 3 for `N_p` and `N_pt`, 1 for the others.
+    pub fn columns(self) -> usize {
+        match self {
             PaperVector::Np | PaperVector::Npt => 3,
             _ => 1,
-        };
-        let mut n = Mat::<f64>::zeros(scenario.state_dim(), columns);
-        let features = 0..scenario.landmarks.len();
+        }
+    }
+
+    /// The IMU and calibration rows (`BASE_DIM x c`) of the vector at `at` (module table); the
+    /// feature rows are left to [`PaperVector::build`].
+    pub fn state_rows(self, at: &VectorPoint) -> Mat<f64> {
+        let mut n = Mat::<f64>::zeros(index::BASE_DIM, self.columns());
+        let r_ci = at.r_ci;
         match self {
             PaperVector::Ng => {
                 let g = GRAVITY;
-                set(&mut n, index::THETA, &(r_ig * g));
-                set(&mut n, index::V, &(-skew(&x.v_gi) * g));
-                set(&mut n, index::P, &(-skew(&x.p_gi) * g));
-                for (j, p_f) in scenario.landmarks.iter().enumerate() {
-                    set(&mut n, index::feature(j), &(-skew(p_f) * g));
-                }
+                set(&mut n, index::THETA, &(at.r_ig * g));
+                set(&mut n, index::V, &(-skew(&at.v_gi) * g));
+                set(&mut n, index::P, &(-skew(&at.p_gi) * g));
             }
-            PaperVector::Np => {
-                set_block(&mut n, index::P, &Mat3::identity());
-                features.for_each(|j| set_block(&mut n, index::feature(j), &Mat3::identity()));
-            }
-            PaperVector::Npt => {
-                set_block(&mut n, index::P_CI, &Mat3::identity());
-                let f = -(r_ig.transpose() * r_ci.transpose());
-                features.for_each(|j| set_block(&mut n, index::feature(j), &f));
-            }
-            PaperVector::Nor => {
-                let k = scenario.axis;
-                set(&mut n, index::P_CI, &(r_ci * k));
-                let f = -(r_ig.transpose() * k);
-                features.for_each(|j| set(&mut n, index::feature(j), &f));
-            }
+            PaperVector::Np => set_block(&mut n, index::P, &Mat3::identity()),
+            PaperVector::Npt => set_block(&mut n, index::P_CI, &Mat3::identity()),
+            PaperVector::Nor => set(&mut n, index::P_CI, &(r_ci * at.axis)),
             PaperVector::Ntd => {
-                set(&mut n, index::THETA_C, &(r_ci * w));
-                set(&mut n, index::P_CI, &(-(r_ci * (r_ig * x.v_gi))));
+                set(&mut n, index::THETA_C, &(r_ci * at.w_i));
+                set(&mut n, index::P_CI, &(-(r_ci * (at.r_ig * at.v_gi))));
                 n[(index::TD, 0)] = 1.0;
             }
             PaperVector::Ntd2 => {
-                set(&mut n, index::V, &a_g);
-                set(&mut n, index::THETA_C, &(r_ci * w));
+                set(&mut n, index::V, &at.a_g);
+                set(&mut n, index::P, &(at.a_g * at.elapsed));
+                set(&mut n, index::THETA_C, &(r_ci * at.w_i));
                 n[(index::TD, 0)] = 1.0;
-                features.for_each(|j| set(&mut n, index::feature(j), &(-x.v_gi)));
             }
         }
         n
+    }
+
+    /// The vector (columns) for `scenario`, `state_dim x c`, physical units (module table).
+    pub fn build(self, scenario: &Scenario) -> Mat<f64> {
+        let at = VectorPoint::at_start(scenario);
+        let mut n = Mat::<f64>::zeros(scenario.state_dim(), self.columns());
+        n.as_mut()
+            .subrows_mut(0, index::BASE_DIM)
+            .copy_from(self.state_rows(&at).as_ref());
+        let features = 0..scenario.landmarks.len();
+        match self {
+            PaperVector::Ng => {
+                for (j, p_f) in scenario.landmarks.iter().enumerate() {
+                    set(&mut n, index::feature(j), &(-skew(p_f) * GRAVITY));
+                }
+            }
+            PaperVector::Np => {
+                features.for_each(|j| set_block(&mut n, index::feature(j), &Mat3::identity()));
+            }
+            PaperVector::Npt => {
+                let f = -(at.r_ig.transpose() * at.r_ci.transpose());
+                features.for_each(|j| set_block(&mut n, index::feature(j), &f));
+            }
+            PaperVector::Nor => {
+                let f = -(at.r_ig.transpose() * at.axis);
+                features.for_each(|j| set(&mut n, index::feature(j), &f));
+            }
+            PaperVector::Ntd => {}
+            PaperVector::Ntd2 => {
+                features.for_each(|j| set(&mut n, index::feature(j), &(-at.v_gi)));
+            }
+        }
+        n
+    }
+}
+
+/// What the IMU and calibration rows of the vectors depend on: the IMU state and kinematics at the
+/// time they are evaluated, the extrinsic rotation, the motion's rotation axis, and the time since
+/// the window start `t0`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct VectorPoint {
+    pub r_ig: Mat3,
+    pub p_gi: Vec3,
+    pub v_gi: Vec3,
+    /// Angular velocity in {I}.
+    pub w_i: Vec3,
+    /// Kinematic acceleration in {G}.
+    pub a_g: Vec3,
+    pub r_ci: Mat3,
+    /// Unit rotation axis `k` in {I}.
+    pub axis: Vec3,
+    /// `t - t0` (s). The vectors at a later time are the ones at `t0` propagated by the error-state
+    /// transition `Phi(t, t0)`: `N_g` is the table's form at the state at `t` (the known property of
+    /// the yaw direction), the calibration-only vectors are constant, and `N_td2`'s velocity row
+    /// `a_G` integrates into the position row `a_G (t - t0)` (`dp(t) = dp0 + dv0 (t - t0)` with
+    /// zero rotation and bias rows), which vanishes at `t0` as in the table.
+    pub elapsed: f64,
+}
+
+impl VectorPoint {
+    /// The point of a trajectory's kinematics `k` at `elapsed = k.t - t0`.
+    pub fn from_kinematics(k: &Kinematics, r_ci: &Rot3, axis: Vec3, elapsed: f64) -> Self {
+        Self {
+            r_ig: *k.r_ig.matrix(),
+            p_gi: k.p_gi,
+            v_gi: k.v_gi,
+            w_i: k.w_i,
+            a_g: k.a_gi,
+            r_ci: *r_ci.matrix(),
+            axis,
+            elapsed,
+        }
+    }
+
+    /// The point of the analysis: the true state at the window start `t0` (`scenario.initial` is
+    /// the trajectory's state there).
+    fn at_start(scenario: &Scenario) -> Self {
+        let k0 = scenario.trajectory.kinematics(scenario.t0);
+        Self::from_kinematics(&k0, &scenario.calibration.r_ci, scenario.axis, 0.0)
     }
 }
 
