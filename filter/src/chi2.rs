@@ -218,8 +218,11 @@ mod tests {
 
     #[test]
     fn table_agrees_with_direct_evaluation_beyond_its_range() {
+        // Equal up to rounding: the optimizer may evaluate one side at compile time.
         let t = Chi2Table::new(0.95, 4);
-        assert_eq!(t.get(3), chi2_quantile(0.95, 3));
-        assert_eq!(t.get(10), chi2_quantile(0.95, 10));
+        for k in [3, 10] {
+            let (a, b) = (t.get(k), chi2_quantile(0.95, k));
+            assert!((a - b).abs() < 1e-12 * b, "k {k}: {a} vs {b}");
+        }
     }
 }

@@ -2,7 +2,9 @@
 
 use serde::{Deserialize, Serialize};
 use vicalib_shared::estimate::EstimatedBlocks;
+use vicalib_shared::imu::ImuChecks;
 use vicalib_shared::monitor::information::InformationMonitorConfig;
+use vicalib_shared::rejection::RejectionCheckConfig;
 
 /// Everything the filter can be told; `Default` is the paper setup of MODEL.md (11 clones, FEJ on).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -27,6 +29,10 @@ pub struct MsckfConfig {
     pub init: InitConfig,
     /// The information monitor and the protection of weak calibration directions (issue #8).
     pub monitor: InformationMonitorConfig,
+    /// Gap, frozen and saturation checks of the IMU samples (`vicalib_shared::imu::ImuChecks`).
+    pub imu_checks: ImuChecks,
+    /// Detection of an estimate the data contradict (`vicalib_shared::rejection`).
+    pub prior_check: RejectionCheckConfig,
 }
 
 impl Default for MsckfConfig {
@@ -42,6 +48,8 @@ impl Default for MsckfConfig {
             triangulation: TriangulationConfig::default(),
             init: InitConfig::default(),
             monitor: InformationMonitorConfig::default(),
+            imu_checks: ImuChecks::default(),
+            prior_check: RejectionCheckConfig::default(),
         }
     }
 }
@@ -82,6 +90,8 @@ impl MsckfConfig {
         }
         self.triangulation.validate()?;
         self.monitor.validate()?;
+        self.imu_checks.validate()?;
+        self.prior_check.validate()?;
         self.init.validate()
     }
 }

@@ -1,7 +1,7 @@
 //! Why the filter could not run.
 
 use std::fmt;
-use vicalib_shared::imu::ImuError;
+use vicalib_shared::imu::{ImuError, ImuGap};
 
 /// A failure of the filter: bad settings or inputs, or a numerical breakdown.
 #[derive(Clone, Debug, PartialEq)]
@@ -14,6 +14,12 @@ pub enum FilterError {
     Imu(ImuError),
     /// A covariance lost positive definiteness (the update named).
     NotPositiveDefinite(&'static str),
+    /// The IMU has a gap longer than `imu_checks.max_gap`: the filter stops there (the estimates
+    /// before it stand).
+    ImuGap(ImuGap),
+    /// The health check failed at IMU time `t` (`health.rs`): the filter stops rather than carry
+    /// the fault on.
+    Unhealthy { t: f64, what: String },
 }
 
 impl fmt::Display for FilterError {
@@ -25,6 +31,8 @@ impl fmt::Display for FilterError {
             Self::NotPositiveDefinite(what) => {
                 write!(f, "{what}: innovation covariance is not positive definite")
             }
+            Self::ImuGap(gap) => write!(f, "IMU: {gap}"),
+            Self::Unhealthy { t, what } => write!(f, "filter state at IMU time {t} s: {what}"),
         }
     }
 }

@@ -18,6 +18,7 @@ pub mod chi2;
 pub mod config;
 pub mod consistency;
 pub mod error;
+pub mod health;
 pub mod init;
 pub mod msckf;
 pub mod propagator;
@@ -102,6 +103,7 @@ pub fn feed_dataset(
             progress(k, total);
         }
     }
+    filter.finish_imu()?;
     progress(total, total);
     Ok(())
 }

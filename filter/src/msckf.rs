@@ -6,11 +6,34 @@
 //! ended and (when the window is full) with those reaching the oldest clone, marginalize the oldest
 //! clone, and record an [`EstimateSample`]. A global pose is processed at its IMU time: propagate,
 //! update. Events are taken in the order of their IMU times.
+//!
+//! # Faults
+//!
+//! - IMU samples pass the shared screen (`vicalib_shared::imu::ImuScreen`, `imu_checks`) on the
+//!   way in: saturated and frozen samples are dropped (counted in [`Msckf::imu_report`]), which
+//!   leaves a gap. A gap up to `imu_checks.max_gap` (1 s) is propagated across: the kernel
+//!   interpolates the readings over it, and its process noise is the continuous model's over the
+//!   gap's length `T` (`Q_d = G (Q_c / T) G^T`, `G` the O(T) input map) with the densities raised
+//!   by the unmeasured motion, `sigma^2 + q^2` (`ImuChecks::gap_noise`): the angle covariance grows
+//!   by `(sigma_g^2 + q_g^2) T`, the velocity's by `(sigma_a^2 + q_a^2) T`. A longer gap stops
+//!   the filter with [`FilterError::ImuGap`] naming its times: a reset would need a new start
+//!   (ground truth or a static spell), which the data need not have; the estimates before it stand.
+//!   A frame whose IMU time falls inside a gap is dropped (counted): its clone would rest on
+//!   interpolated readings only, and its `t_d` Jacobian on an interpolated rate.
+//! - Dropped frames need nothing: tracks carry their ids across them.
+//! - Outlier tracks are removed by the chi-squared gate of the feature update.
+//! - A calibration prior the data contradict (or a state gone wrong) is detected from the gate's
+//!   rejections (`vicalib_shared::rejection`) and reported in [`Msckf::inconsistencies`].
+//! - After every frame the state must pass [`crate::health`]: a NaN, Inf or a covariance that is
+//!   not symmetric positive definite stops the filter with [`FilterError::Unhealthy`].
+//!
+//! After an error the filter is stopped: every later call returns that error.
 
 use crate::config::{InitMode, MsckfConfig};
 use crate::error::FilterError;
+use crate::health::check_health;
 use crate::init::{initial_state, static_imu_state};
-use crate::propagator::propagate_state;
+use crate::propagator::propagate_across_gaps;
 use crate::protection::{CalibrationChange, InformationMonitor};
 use crate::state::FilterState;
 use crate::state_helper::{add_clone, marginalize_oldest};
@@ -22,8 +45,9 @@ use nalgebra::Vector3;
 use std::collections::VecDeque;
 use vicalib_shared::dataset::{CalibrationPrior, Frame, GlobalPose, SensorConfig};
 use vicalib_shared::estimate::EstimateSample;
-use vicalib_shared::imu::{interpolate, ImuNoise, ImuSample};
+use vicalib_shared::imu::{interpolate, ImuNoise, ImuSample, ImuScreen, ScreenReport};
 use vicalib_shared::monitor::information::InformationFlag;
+use vicalib_shared::rejection::{Inconsistency, RejectionCheck};
 use vicalib_shared::sensors::MeasurementKind;
 use vicalib_shared::state::ImuState;
 
@@ -42,8 +66,22 @@ pub struct FilterStats {
     pub frames: usize,
     /// Frames dropped because their IMU time precedes the start of the filter.
     pub frames_before_start: usize,
+    /// Frames dropped because their IMU time falls in an IMU gap (no readings to clone them with).
+    pub frames_in_imu_gap: usize,
     pub global_poses: usize,
     pub features: UpdateStats,
+}
+
+/// What the filter holds, for checking that nothing grows with the run's length: everything but
+/// `estimates` (the output, moved out by [`Msckf::take_estimates`]) is bounded by the window.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct BufferSizes {
+    pub imu: usize,
+    pub frames: usize,
+    pub global_poses: usize,
+    pub tracks: usize,
+    pub clones: usize,
+    pub estimates: usize,
 }
 
 /// The MSCKF with online calibration (crate docs).
@@ -52,6 +90,8 @@ pub struct Msckf {
     config: MsckfConfig,
     sensor: Sensor,
     noise: ImuNoise,
+    /// Nominal IMU sample spacing (s), `1 / rate_hz`: longer intervals are gaps.
+    imu_period: f64,
     global_pose_sigma: Option<(f64, f64)>,
     prior: CalibrationPrior,
     start: Start,
@@ -69,6 +109,12 @@ pub struct Msckf {
     stats: FilterStats,
     /// The information monitor, when `config.monitor` is active.
     monitor: Option<InformationMonitor>,
+    screen: ImuScreen,
+    /// Time of the last IMU sample fed (kept or not), for the ordering check.
+    last_imu_t: Option<f64>,
+    prior_check: RejectionCheck,
+    /// The error that stopped the filter.
+    stopped: Option<FilterError>,
 }
 
 /// IMU samples kept before the current time once the buffer is pruned.
@@ -111,6 +157,7 @@ impl Msckf {
                 sigma,
             },
             noise: sensor.imu.noise,
+            imu_period: 1.0 / sensor.imu.rate_hz,
             global_pose_sigma: sensor
                 .global_pose
                 .filter(|_| config.global_pose_update)
@@ -141,28 +188,80 @@ impl Msckf {
                     &sensor.calibration_initial,
                 )
             }),
+            screen: ImuScreen::new(config.imu_checks),
+            last_imu_t: None,
+            prior_check: RejectionCheck::default(),
+            stopped: None,
         })
     }
 
     /// Adds an IMU sample (times strictly increasing) and processes what it makes ready.
+    /// The sample passes the IMU screen first (module docs).
     pub fn feed_imu(&mut self, sample: ImuSample) -> Result<(), FilterError> {
-        if let Some(last) = self.imu.last() {
-            if sample.t.partial_cmp(&last.t) != Some(std::cmp::Ordering::Greater) {
+        self.check_running()?;
+        if let Some(last) = self.last_imu_t {
+            if sample.t.partial_cmp(&last) != Some(std::cmp::Ordering::Greater) {
                 return Err(FilterError::Input(format!(
                     "IMU sample at {} s does not follow the previous one at {} s",
-                    sample.t, last.t
+                    sample.t, last
                 )));
             }
         }
-        self.imu.push(sample);
+        self.last_imu_t = Some(sample.t);
+        let screened = self.screen.push(sample, &mut self.imu);
+        self.stop_on(screened.map_err(FilterError::ImuGap))?;
         if self.state.is_none() {
             self.try_static_start();
         }
-        self.process_ready()
+        let result = self.process_ready();
+        self.stop_on(result)
+    }
+
+    /// Releases the IMU samples the screen still holds (a run of repeats at the end of the data)
+    /// and processes what they make ready.
+    pub fn finish_imu(&mut self) -> Result<(), FilterError> {
+        self.check_running()?;
+        let flushed = self.screen.finish(&mut self.imu);
+        self.stop_on(flushed.map_err(FilterError::ImuGap))?;
+        let result = self.process_ready();
+        self.stop_on(result)
+    }
+
+    /// What the IMU screen dropped and bridged so far.
+    pub fn imu_report(&self) -> &ScreenReport {
+        self.screen.report()
+    }
+
+    /// Every detection of a calibration prior inconsistent with the data (`vicalib_shared::rejection`).
+    pub fn inconsistencies(&self) -> &[Inconsistency] {
+        &self.prior_check.detections
+    }
+
+    /// The health check of the current state ([`crate::health`]); `Ok` before the start.
+    pub fn health(&self) -> Result<(), FilterError> {
+        self.state.as_ref().map_or(Ok(()), check_health)
+    }
+
+    /// The error that stopped the filter, if any.
+    pub fn stopped(&self) -> Option<&FilterError> {
+        self.stopped.as_ref()
+    }
+
+    fn check_running(&self) -> Result<(), FilterError> {
+        self.stopped.clone().map_or(Ok(()), Err)
+    }
+
+    /// Records `result`'s error as the one that stops the filter.
+    fn stop_on(&mut self, result: Result<(), FilterError>) -> Result<(), FilterError> {
+        if let Err(error) = &result {
+            self.stopped = Some(error.clone());
+        }
+        result
     }
 
     /// Queues a camera frame (stamps strictly increasing) and processes what is ready.
     pub fn feed_frame(&mut self, frame: Frame) -> Result<(), FilterError> {
+        self.check_running()?;
         if let Some(last) = self.frames.back() {
             if frame.stamp.partial_cmp(&last.stamp) != Some(std::cmp::Ordering::Greater) {
                 return Err(FilterError::Input(format!(
@@ -172,15 +271,18 @@ impl Msckf {
             }
         }
         self.frames.push_back(frame);
-        self.process_ready()
+        let result = self.process_ready();
+        self.stop_on(result)
     }
 
     /// Queues a global pose measurement (ignored when the config or the sensor has none).
     pub fn feed_global_pose(&mut self, pose: GlobalPose) -> Result<(), FilterError> {
+        self.check_running()?;
         if self.global_pose_sigma.is_some() {
             self.poses.push_back(pose);
         }
-        self.process_ready()
+        let result = self.process_ready();
+        self.stop_on(result)
     }
 
     /// The current state (`None` before a static start has its data).
@@ -196,6 +298,18 @@ impl Msckf {
     /// Moves the recorded estimates out.
     pub fn take_estimates(&mut self) -> Vec<EstimateSample> {
         std::mem::take(&mut self.estimates)
+    }
+
+    /// The sizes of what the filter holds.
+    pub fn buffer_sizes(&self) -> BufferSizes {
+        BufferSizes {
+            imu: self.imu.len(),
+            frames: self.frames.len(),
+            global_poses: self.poses.len(),
+            tracks: self.tracks.len(),
+            clones: self.state.as_ref().map_or(0, |s| s.clones.len()),
+            estimates: self.estimates.len(),
+        }
     }
 
     pub fn stats(&self) -> &FilterStats {
@@ -285,7 +399,16 @@ impl Msckf {
         // A t_d correction by a global pose update between queueing and now can move the frame a
         // few microseconds before the last processed event: it is cloned at the current time.
         let t = t.max(state.t);
-        propagate_state(state, &self.imu, t, &self.noise, self.config.fej)?;
+        let after = self
+            .imu
+            .partition_point(|s| s.t <= t)
+            .min(self.imu.len() - 1);
+        if after > 0 && self.imu[after].t - self.imu[after - 1].t > 2.0 * self.imu_period {
+            self.stats.frames_in_imu_gap += 1;
+            return Ok(());
+        }
+        let gaps = (&self.config.imu_checks, self.imu_period);
+        propagate_across_gaps(state, &self.imu, t, &self.noise, gaps, self.config.fej)?;
         let w_m = interpolate(&self.imu, t)?.w;
         let id = self.next_frame;
         self.next_frame += 1;
@@ -312,9 +435,13 @@ impl Msckf {
         total.not_triangulated += stats.not_triangulated;
         total.gated += stats.gated;
         total.rows += stats.rows;
+        let check = &self.config.prior_check;
+        self.prior_check
+            .record(check, state.t, (stats.used + stats.gated, stats.gated));
         if full {
             marginalize_oldest(state);
         }
+        check_health(state)?;
         self.stats.frames += 1;
         self.estimates.push(state.sample(frame.stamp));
         self.record(t, change.as_ref());
@@ -331,8 +458,10 @@ impl Msckf {
         if pose.t < state.t {
             return Ok(());
         }
-        propagate_state(state, &self.imu, pose.t, &self.noise, self.config.fej)?;
+        let gaps = (&self.config.imu_checks, self.imu_period);
+        propagate_across_gaps(state, &self.imu, pose.t, &self.noise, gaps, self.config.fej)?;
         let change = update_global_pose(state, pose, sigma_theta, sigma_p, held.as_ref())?;
+        check_health(state)?;
         self.stats.global_poses += 1;
         self.record(pose.t, Some(&change));
         Ok(())

@@ -26,7 +26,7 @@
 
 use crate::state::FilterState;
 use vicalib_shared::geometry::{skew, Mat3};
-use vicalib_shared::imu::{propagate, ImuError, ImuNoise, ImuSample, Matrix15, GRAVITY};
+use vicalib_shared::imu::{propagate, ImuChecks, ImuError, ImuNoise, ImuSample, Matrix15, GRAVITY};
 use vicalib_shared::state::{index, ImuState};
 
 /// Propagates `state` to the IMU time `t_b >= state.t` through `samples`.
@@ -57,6 +57,35 @@ pub fn propagate_state(
     state.imu_first_estimate = out.state;
     state.symmetrize();
     Ok(())
+}
+
+/// [`propagate_state`] through `samples` nominally `period` seconds apart, with the noise of
+/// `checks.gap_noise` over every sample interval longer than twice the period (an IMU gap) and
+/// `noise` elsewhere (`vicalib_shared::imu::ImuChecks::gap_noise` gives the formula). Chaining
+/// the pieces gives the same mean and transition as one call.
+pub fn propagate_across_gaps(
+    state: &mut FilterState,
+    samples: &[ImuSample],
+    t_b: f64,
+    noise: &ImuNoise,
+    (checks, period): (&ImuChecks, f64),
+    fej: bool,
+) -> Result<(), ImuError> {
+    let first = samples
+        .partition_point(|s| s.t <= state.t)
+        .saturating_sub(1);
+    let last = samples.partition_point(|s| s.t < t_b).min(samples.len());
+    let gap_noise = checks.gap_noise(noise);
+    for pair in samples[first..last.max(first)].windows(2) {
+        let (s0, s1) = (pair[0].t, pair[1].t);
+        if s1 - s0 <= 2.0 * period || s1 <= state.t {
+            continue;
+        }
+        let start = s0.max(state.t);
+        propagate_state(state, samples, start, noise, fej)?;
+        propagate_state(state, samples, s1.min(t_b), &gap_noise, fej)?;
+    }
+    propagate_state(state, samples, t_b, noise, fej)
 }
 
 /// `phi` with its orientation columns of the `theta`, `v` and `p` rows replaced by the module's

@@ -10,6 +10,7 @@ pub mod geometry;
 pub mod imu;
 pub mod monitor;
 pub mod observability;
+pub mod rejection;
 pub mod sensors;
 pub mod sim;
 pub mod state;

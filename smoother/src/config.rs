@@ -2,7 +2,9 @@
 
 use serde::{Deserialize, Serialize};
 use vicalib_shared::estimate::EstimatedBlocks;
+use vicalib_shared::imu::ImuChecks;
 use vicalib_shared::monitor::information::InformationMonitorConfig;
+use vicalib_shared::rejection::RejectionCheckConfig;
 
 /// Settings of the sliding-window smoother.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -22,6 +24,9 @@ pub struct SmootherConfig {
     /// Huber threshold of the feature measurements, in sigmas of the whitened residual; `None` for
     /// least squares. Default `None`.
     pub huber: Option<f64>,
+    /// Chi-squared gate of a feature before it joins the solve, as a standard normal quantile
+    /// (e.g. 2.33 for 99%); `None`: no gate. Default `None`.
+    pub feature_gate: Option<f64>,
     /// Observations a feature needs before it enters the solve. Default 3.
     pub min_observations: usize,
     /// Depth (m) a new feature starts from before its structure-only refinement. Default 5.
@@ -39,6 +44,11 @@ pub struct SmootherConfig {
     /// The information monitor and the protection of weak calibration directions (issue #8; its
     /// `window` is the filter's: the smoother judges its keyframe window).
     pub monitor: InformationMonitorConfig,
+    /// Gap, frozen and saturation checks of the IMU samples, applied by `run_smoother`.
+    pub imu_checks: ImuChecks,
+    /// Detection of an estimate the data contradict, from the rejections of `feature_gate`
+    /// (`vicalib_shared::rejection`; nothing is tested without a gate).
+    pub prior_check: RejectionCheckConfig,
 }
 
 impl Default for SmootherConfig {
@@ -49,6 +59,7 @@ impl Default for SmootherConfig {
             cost_tolerance: 1e-2,
             initial_damping: 1e-9,
             huber: None,
+            feature_gate: None,
             min_observations: 3,
             initial_depth: 5.0,
             rebias_gyro: 1e-3,
@@ -57,6 +68,8 @@ impl Default for SmootherConfig {
             bounds: CalibrationBounds::default(),
             initial_state_sigma: StateSigma::default(),
             monitor: InformationMonitorConfig::default(),
+            imu_checks: ImuChecks::default(),
+            prior_check: RejectionCheckConfig::default(),
         }
     }
 }
@@ -113,6 +126,15 @@ impl SmootherConfig {
         }
         if self.min_observations < 2 {
             return Err("smoother min_observations must be at least 2".into());
+        }
+        self.imu_checks
+            .validate()
+            .map_err(|e| format!("smoother {e}"))?;
+        self.prior_check
+            .validate()
+            .map_err(|e| format!("smoother {e}"))?;
+        if let Some(z) = self.feature_gate.filter(|z| !(z.is_finite() && *z > 0.0)) {
+            return Err(format!("smoother feature_gate must be positive, got {z}"));
         }
         let positive = [
             ("initial_depth", self.initial_depth),

@@ -1,7 +1,7 @@
 //! Errors of the smoother.
 
 use std::fmt;
-use vicalib_shared::imu::ImuError;
+use vicalib_shared::imu::{ImuError, ImuGap};
 
 /// Why a smoother run or window solve failed.
 #[derive(Clone, Debug, PartialEq)]
@@ -16,6 +16,10 @@ pub enum SmootherError {
     Singular,
     /// The bounded step's quadratic program did not solve.
     BoundedStep(String),
+    /// The IMU has a gap longer than `imu_checks.max_gap`: the run stops before it starts.
+    ImuGap(ImuGap),
+    /// The health check failed at IMU time `t` (`health.rs`).
+    Unhealthy { t: f64, what: String },
 }
 
 impl fmt::Display for SmootherError {
@@ -26,6 +30,8 @@ impl fmt::Display for SmootherError {
             Self::NoFrames => f.write_str("no camera frame within the IMU samples"),
             Self::Singular => f.write_str("smoother normal equations are singular"),
             Self::BoundedStep(m) => write!(f, "bounded calibration step: {m}"),
+            Self::ImuGap(gap) => write!(f, "IMU: {gap}"),
+            Self::Unhealthy { t, what } => write!(f, "smoother window at IMU time {t} s: {what}"),
         }
     }
 }

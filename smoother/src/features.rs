@@ -1,7 +1,22 @@
 //! Feature bookkeeping: new sightings, new segments with their first inverse depth, and the
 //! structure-only refinement that decides when a feature joins the solve.
+//!
+//! # Chi-squared gate
+//!
+//! With `feature_gate = Some(z)` a refined feature joins only if its least-squares cost passes a
+//! chi-squared test: `sum |r_i|^2` (whitened, no robust loss, poses and calibration held at the
+//! estimates) below the chi-squared quantile of `2 n - 3` degrees of freedom (`n` sightings of two
+//! rows, three parameters) at the standard normal quantile `z`, by Wilson and Hilferty's
+//! approximation (within 1% for 2 or more degrees of freedom):
+//!
+//! ```text
+//!     chi2_k(z) = k (1 - 2 / (9 k) + z sqrt(2 / (9 k)))^3
+//! ```
+//!
+//! A feature that fails stays out and is tested again with its next sighting, so a gross outlier
+//! track never joins (its cost grows with every sighting).
 
-use crate::factors::observation;
+use crate::factors::{observation, FeatureModel};
 use crate::normal_equations::{depth_is_known, Context};
 use crate::window::{Feature, Sighting, Window};
 use nalgebra::{Matrix3, Vector2, Vector3};
@@ -81,7 +96,27 @@ pub(crate) fn add_sightings(
 /// Refines the inverse depth of every inactive feature with at least `min_observations` sightings,
 /// the poses held fixed (Gauss-Newton on the shared measurement model), and activates it once its
 /// inverse depth is known well enough ([`depth_is_known`]) and every sighting can be predicted.
-pub(crate) fn activate(context: &Context, window: &mut Window, min_observations: usize) {
+/// `(tested, rejected)`: features that reached the gate and those it rejected.
+pub(crate) type GateCount = (usize, usize);
+
+/// The Wilson-Hilferty chi-squared quantile of `k` degrees of freedom at normal quantile `z`.
+pub(crate) fn chi2_quantile(k: usize, z: f64) -> f64 {
+    let k = k as f64;
+    let c = 2.0 / (9.0 * k);
+    k * (1.0 - c + z * c.sqrt()).powi(3)
+}
+
+pub(crate) fn activate(
+    context: &Context,
+    window: &mut Window,
+    min_observations: usize,
+    gate: Option<f64>,
+) -> GateCount {
+    let mut count = (0, 0);
+    let plain = FeatureModel {
+        huber: None,
+        ..context.features
+    };
     let t_d = window.calibration.t_d;
     let poses: Vec<_> = window
         .keyframes
@@ -130,9 +165,42 @@ pub(crate) fn activate(context: &Context, window: &mut Window, min_observations:
         let known = h
             .cholesky()
             .is_some_and(|c| depth_is_known(&c.l(), params.z));
-        if seen == f.sightings.len() && params.z > 0.0 && known {
-            f.params = params;
-            f.active = true;
+        if !(seen == f.sightings.len() && params.z > 0.0 && known) {
+            continue;
+        }
+        if let Some(z) = gate {
+            let squares: f64 = f
+                .sightings
+                .iter()
+                .filter_map(|s| {
+                    let pose = pose_of(s.keyframe)?;
+                    observation(&plain, &calibration, pose, anchor, &params, &s.z)
+                })
+                .map(|lin| lin.residual.norm_squared())
+                .sum();
+            let dof = (2 * f.sightings.len()).saturating_sub(3).max(1);
+            count.0 += 1;
+            if squares > chi2_quantile(dof, z) {
+                count.1 += 1;
+                continue;
+            }
+        }
+        f.params = params;
+        f.active = true;
+    }
+    count
+}
+
+#[cfg(test)]
+mod tests {
+    use super::chi2_quantile;
+
+    #[test]
+    fn wilson_hilferty_quantiles_match_the_tables_within_a_percent() {
+        // chi2 quantiles at 0.99 (z = 2.3263): k = 3, 10, 30 (tables: 11.345, 23.209, 50.892).
+        for (k, table) in [(3, 11.345), (10, 23.209), (30, 50.892)] {
+            let q = chi2_quantile(k, 2.3263);
+            assert!((q / table - 1.0).abs() < 0.01, "k {k}: {q} vs {table}");
         }
     }
 }

@@ -20,6 +20,8 @@ mod config;
 mod error;
 mod factors;
 mod features;
+mod health;
+mod imu_gaps;
 mod initial;
 pub mod inspection;
 mod linear;
@@ -38,6 +40,6 @@ mod window;
 
 pub use config::{CalibrationBounds, SmootherConfig, StateSigma};
 pub use error::SmootherError;
-pub use run::{run_smoother, run_smoother_with_flags};
+pub use run::{run_smoother, run_smoother_detailed, FaultReport, SmootherRun};
 pub use smoother::Smoother;
 pub use solver::SolveReport;

@@ -1,10 +1,20 @@
 //! `run_smoother`: the whole dataset through the smoother, one estimate per keyframe.
+//!
+//! The IMU samples first pass the shared screen (`vicalib_shared::imu::screen_all`,
+//! `config.imu_checks`): saturated and frozen samples are dropped, leaving gaps the smoother
+//! integrates across with raised noise (`imu_gaps.rs`) and puts no keyframe in; a gap longer than
+//! `imu_checks.max_gap` stops the run before it starts with [`SmootherError::ImuGap`] naming its
+//! times (the smoother's start needs the first keyframe's state, which after a long gap it has no
+//! way to get, so it does not reset). [`Smoother::new`] takes the IMU as given.
 
 use crate::{Smoother, SmootherConfig, SmootherError};
+use std::borrow::Cow;
 use std::time::Instant;
 use vicalib_shared::dataset::Dataset;
 use vicalib_shared::estimate::RunHistory;
+use vicalib_shared::imu::{screen_all, ScreenReport};
 use vicalib_shared::monitor::information::InformationFlag;
+use vicalib_shared::rejection::Inconsistency;
 
 /// Runs the smoother over every frame of `dataset`; the history holds the newest keyframe's
 /// estimate after each window solve (the same outputs as the filter).
@@ -12,17 +22,49 @@ pub fn run_smoother(
     dataset: &Dataset,
     config: &SmootherConfig,
 ) -> Result<RunHistory, SmootherError> {
-    run_smoother_with_flags(dataset, config).map(|(history, _)| history)
+    Ok(run_smoother_detailed(dataset, config)?.history)
 }
 
-/// [`run_smoother`], also returning the information monitor's flags ([`Smoother::flags`]; empty
-/// unless `config.monitor` is active).
-pub fn run_smoother_with_flags(
+/// What a run met of the sensor faults.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct FaultReport {
+    /// What the IMU screen dropped and bridged.
+    pub imu: ScreenReport,
+    /// Features tested and rejected by the chi-squared gate (`features.rs`; zero without one).
+    pub gate_tested: usize,
+    pub gate_rejected: usize,
+    /// Detections of an estimate the data contradict.
+    pub inconsistencies: Vec<Inconsistency>,
+}
+
+/// A smoother run with what it met on the way.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SmootherRun {
+    pub history: RunHistory,
+    /// What it met of the sensor faults.
+    pub faults: FaultReport,
+    /// The information monitor's flags ([`Smoother::flags`]; empty unless `config.monitor` is
+    /// active).
+    pub flags: Vec<InformationFlag>,
+}
+
+/// [`run_smoother`], with the fault report and the information monitor's flags.
+pub fn run_smoother_detailed(
     dataset: &Dataset,
     config: &SmootherConfig,
-) -> Result<(RunHistory, Vec<InformationFlag>), SmootherError> {
+) -> Result<SmootherRun, SmootherError> {
     let start = Instant::now();
-    let mut smoother = Smoother::new(dataset, config)?;
+    config.validate().map_err(SmootherError::Config)?;
+    let (kept, imu) = screen_all(&dataset.imu, config.imu_checks).map_err(SmootherError::ImuGap)?;
+    let dataset = if kept.len() == dataset.imu.len() {
+        Cow::Borrowed(dataset)
+    } else {
+        Cow::Owned(Dataset {
+            imu: kept,
+            ..dataset.clone()
+        })
+    };
+    let mut smoother = Smoother::new(&dataset, config)?;
     let mut samples = Vec::with_capacity(dataset.frames.len());
     for frame in &dataset.frames {
         if let Some(sample) = smoother.step(frame)? {
@@ -40,5 +82,16 @@ pub fn run_smoother_with_flags(
         initial_covariance: smoother.initial_covariance(),
         final_covariance: smoother.last_joint_covariance(),
     };
-    Ok((history, smoother.take_flags()))
+    let (gate_tested, gate_rejected) = smoother.gate_count();
+    let faults = FaultReport {
+        imu,
+        gate_tested,
+        gate_rejected,
+        inconsistencies: smoother.inconsistencies().to_vec(),
+    };
+    Ok(SmootherRun {
+        history,
+        faults,
+        flags: smoother.take_flags(),
+    })
 }

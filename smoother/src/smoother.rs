@@ -3,7 +3,8 @@
 
 use crate::config::SmootherConfig;
 use crate::factors::FeatureModel;
-use crate::features::{activate, add_sightings};
+use crate::features::{activate, add_sightings, GateCount};
+use crate::imu_gaps::{crosses_gap, interval_noise};
 use crate::initial::initial_state;
 use crate::inspection::{inspect, inspect_relative_to, HessianReport};
 use crate::linear::Cholesky;
@@ -22,6 +23,7 @@ use vicalib_shared::estimate::{
 };
 use vicalib_shared::imu::{interpolate, propagate, ImuFactor, Preintegrated};
 use vicalib_shared::monitor::information::InformationFlag;
+use vicalib_shared::rejection::{Inconsistency, RejectionCheck};
 use vicalib_shared::sensors::ImuPose;
 use vicalib_shared::state::{index, Calibration};
 
@@ -76,6 +78,9 @@ pub struct Smoother<'a> {
     initial_covariance: Option<JointCovariance>,
     /// The joint covariance at the estimate of the last step.
     last_joint_covariance: Option<JointCovariance>,
+    /// Features tested and rejected by the chi-squared gate (`features.rs`), over the run.
+    gate_count: GateCount,
+    rejections: RejectionCheck,
 }
 
 impl<'a> Smoother<'a> {
@@ -100,6 +105,8 @@ impl<'a> Smoother<'a> {
             flags: Vec::new(),
             initial_covariance: None,
             last_joint_covariance: None,
+            gate_count: (0, 0),
+            rejections: RejectionCheck::default(),
         })
     }
 
@@ -118,6 +125,10 @@ impl<'a> Smoother<'a> {
         let Ok(sample) = interpolate(imu, t) else {
             return Ok(false);
         };
+        // No keyframe inside an IMU gap: its pose would rest on interpolated readings only.
+        if crosses_gap(imu, t, t) {
+            return Ok(false);
+        }
         let id = self.next_keyframe;
         match &mut self.window {
             None => {
@@ -144,7 +155,9 @@ impl<'a> Smoother<'a> {
                 if t < newest.t + MIN_KEYFRAME_GAP {
                     return Ok(false);
                 }
-                let noise = &self.context.noise;
+                let span = (newest.t, t);
+                let checks = &self.config.imu_checks;
+                let noise = &interval_noise(imu, span, &self.context.noise, checks);
                 let s = &newest.state;
                 let state = propagate(s, imu, newest.t, t, noise)?.state;
                 let pre = Preintegrated::new(imu, newest.t, t, &s.b_g, &s.b_a, noise)?;
@@ -196,7 +209,16 @@ impl<'a> Smoother<'a> {
             &frame.observations,
             self.config.initial_depth,
         );
-        activate(&self.context, window, self.config.min_observations);
+        let (tested, rejected) = activate(
+            &self.context,
+            window,
+            self.config.min_observations,
+            self.config.feature_gate,
+        );
+        self.gate_count.0 += tested;
+        self.gate_count.1 += rejected;
+        let check = &self.config.prior_check;
+        self.rejections.record(check, t, (tested, rejected));
     }
 
     /// Solves the window (Levenberg-Marquardt, [`crate::solver`]), holding the directions of the
@@ -263,6 +285,7 @@ impl<'a> Smoother<'a> {
             return Ok(None);
         }
         self.solve()?;
+        self.check_finite()?;
         let sample = self.estimate()?;
         self.last_joint_covariance = self.joint_covariance()?;
         self.marginalize_if_full()?;
@@ -272,6 +295,16 @@ impl<'a> Smoother<'a> {
     /// The current calibration estimate (`None` before the first keyframe).
     pub fn calibration(&self) -> Option<Calibration> {
         self.window.as_ref().map(|w| w.calibration)
+    }
+
+    /// `(tested, rejected)` features of the chi-squared gate over the run (`features.rs`).
+    pub fn gate_count(&self) -> GateCount {
+        self.gate_count
+    }
+
+    /// Every detection of an estimate the data contradict (`vicalib_shared::rejection`).
+    pub fn inconsistencies(&self) -> &[Inconsistency] {
+        &self.rejections.detections
     }
 
     /// Keyframes in the window.

@@ -12,6 +12,7 @@
 
 use crate::bounded::{bounded_step, within, StepBound};
 use crate::config::SmootherConfig;
+use crate::imu_gaps::interval_noise;
 use crate::linear::Cholesky;
 use crate::normal_equations::{cost, linearize, Context, FeatureSet, NormalEquations, Scope};
 use crate::protection::HeldBasis;
@@ -102,15 +103,17 @@ fn refresh_preintegration(
         if (state.b_g - pre.b_g).norm() > config.rebias_gyro
             || (state.b_a - pre.b_a).norm() > config.rebias_accel
         {
+            let span = (pre.t_i, pre.t_j);
+            let noise = interval_noise(context.imu, span, &context.noise, &config.imu_checks);
             let again = Preintegrated::new(
                 context.imu,
                 pre.t_i,
                 pre.t_j,
                 &state.b_g,
                 &state.b_a,
-                &context.noise,
+                &noise,
             )?;
-            *factor = ImuFactor::new(again, &context.noise)?;
+            *factor = ImuFactor::new(again, &noise)?;
         }
     }
     Ok(())

@@ -11,7 +11,7 @@ use vicalib_shared::monitor::two_stage::{
 };
 use vicalib_shared::sim::{simulate, SimConfig};
 use vicalib_shared::trajectory::Motion;
-use vicalib_smoother::{run_smoother_with_flags, SmootherConfig};
+use vicalib_smoother::{run_smoother_detailed, SmootherConfig};
 
 const DURATION: f64 = 5.0;
 
@@ -35,7 +35,8 @@ fn config(protect: bool) -> SmootherConfig {
 }
 
 fn run(data: &Dataset, protect: bool) -> (Evaluation, Vec<InformationFlag>) {
-    let (run, flags) = run_smoother_with_flags(data, &config(protect)).unwrap();
+    let run = run_smoother_detailed(data, &config(protect)).unwrap();
+    let (run, flags) = (run.history, run.flags);
     let truth = data.sensor.calibration_truth.unwrap();
     let initial = &data.sensor.calibration_initial.guess;
     (

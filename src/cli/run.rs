@@ -8,7 +8,7 @@ use vicalib_filter::{run_msckf_with_flags, MsckfConfig};
 use vicalib_shared::dataset::{read_dataset, Dataset};
 use vicalib_shared::estimate::{evaluate, output::write_run_output, RunHistory};
 use vicalib_shared::monitor::{self, information::InformationFlag, MotionMonitorConfig};
-use vicalib_smoother::{run_smoother_with_flags, SmootherConfig};
+use vicalib_smoother::{run_smoother_detailed, SmootherConfig};
 
 /// The estimators `run` can select.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -60,7 +60,9 @@ pub fn run(args: &RunArgs) -> CliResult {
     let (history, flags) = match args.estimator {
         Estimator::Msckf => run_with_progress_bar(&dataset, &config.msckf)?,
         Estimator::Smoother => {
-            run_smoother_with_flags(&dataset, &config.smoother).map_err(|e| e.to_string())?
+            let run =
+                run_smoother_detailed(&dataset, &config.smoother).map_err(|e| e.to_string())?;
+            (run.history, run.flags)
         }
     };
     let evaluation = dataset.sensor.calibration_truth.and_then(|truth| {

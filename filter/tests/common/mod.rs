@@ -28,3 +28,17 @@ pub fn dataset_with_global_pose(motion: Motion, duration: f64, seed: u64) -> Dat
     };
     simulate(&config).expect("the default simulation runs")
 }
+
+/// `Motion::Random` for `duration` seconds from seed 0 with the sensor faults `faults`.
+pub fn faulty_dataset(duration: f64, faults: vicalib_shared::sim::FaultConfig) -> Dataset {
+    let config = SimConfig {
+        duration: Some(duration),
+        faults,
+        ..SimConfig::default()
+    };
+    simulate(&config).expect("the default simulation runs")
+}
+
+/// The final calibration errors the clean 40 s random-motion run stays within
+/// (`calibration.rs`): rotation (deg), translation norm (m), |time offset| (s).
+pub const CLEAN_BOUNDS: (f64, f64, f64) = (0.1, 5e-3, 0.5e-3);

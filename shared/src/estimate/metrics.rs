@@ -59,6 +59,31 @@ pub struct FinalCalibrationError {
     pub time_offset_s: f64,
 }
 
+impl FinalCalibrationError {
+    /// `Err` naming every error at or beyond its bound: rotation (deg), translation norm (m) and
+    /// |time offset| (s).
+    pub fn within(
+        &self,
+        (rotation_deg, translation_m, time_offset_s): (f64, f64, f64),
+    ) -> Result<(), String> {
+        let checks = [
+            ("rotation (deg)", self.rotation_deg, rotation_deg),
+            ("translation (m)", self.translation_norm_m, translation_m),
+            ("time offset (s)", self.time_offset_s.abs(), time_offset_s),
+        ];
+        let beyond: Vec<String> = checks
+            .iter()
+            .filter(|(_, error, bound)| error.partial_cmp(bound) != Some(std::cmp::Ordering::Less))
+            .map(|(name, error, bound)| format!("{name} {error:e} >= {bound:e}"))
+            .collect();
+        if beyond.is_empty() {
+            Ok(())
+        } else {
+            Err(beyond.join(", "))
+        }
+    }
+}
+
 /// The evaluation of a whole run against ground truth.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Evaluation {

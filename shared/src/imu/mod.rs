@@ -25,6 +25,7 @@ mod kernel;
 mod preintegration;
 mod propagation;
 mod samples;
+mod screen;
 #[cfg(test)]
 mod test_support;
 mod types;
@@ -35,4 +36,5 @@ pub use kernel::{white_noise_covariance, ErrorStep, ImuIncrement, Matrix6, Matri
 pub use preintegration::{BiasCorrected, Preintegrated};
 pub use propagation::{propagate, Matrix15, Propagation};
 pub use samples::interpolate;
+pub use screen::{screen_all, ImuChecks, ImuGap, ImuScreen, ScreenReport};
 pub use types::{ImuNoise, ImuSample, GRAVITY};

@@ -10,6 +10,7 @@
 //! [motion_parameters]            # the trajectory module's MotionConfig
 //! [features]                     # per_frame, min_depth, max_depth, optional max_track_length
 //! [initial_bias]                 # gyro, accel: the true biases at the first IMU sample
+//! [faults]                       # sensor faults (faults.rs), none by default
 //!
 //! [camera]                       # from here on, the layout of sensor.toml
 //! [imu]
@@ -39,6 +40,7 @@ use std::path::{Path, PathBuf};
 use toml::de::{DeTable, DeValue};
 use toml::Spanned;
 
+use super::faults::FaultConfig;
 use super::SimError;
 
 /// Length of a motion when the configuration gives none (s): the paper's localization runs.
@@ -73,6 +75,8 @@ pub struct SimConfig {
     pub calibration_truth: Calibration,
     /// The estimators' initial guess and its 1-sigma.
     pub calibration_initial: CalibrationPrior,
+    /// Sensor faults laid onto the clean simulation (`[faults]`, none by default).
+    pub faults: FaultConfig,
 }
 
 /// How features are made (`[features]`).
@@ -145,6 +149,8 @@ struct SimFile {
     motion_parameters: MotionConfig,
     features: FeatureConfig,
     initial_bias: ImuBias,
+    #[serde(default)]
+    faults: FaultConfig,
 }
 
 impl Default for SimConfig {
@@ -193,6 +199,7 @@ impl Default for SimConfig {
                 sigma_p: 0.05,
                 sigma_t_d: 0.02,
             },
+            faults: FaultConfig::default(),
         }
     }
 }
@@ -268,6 +275,7 @@ impl SimConfig {
             motion_parameters: self.motion_parameters.clone(),
             features: self.features,
             initial_bias: self.initial_bias,
+            faults: self.faults.clone(),
         };
         let sim_text = toml::to_string(&sim).expect("a seed within TOML's integers");
         let sensor = SensorConfig {
@@ -303,6 +311,7 @@ impl SimConfig {
 
     /// [`Self::validate`] without the motion parameters: what a simulation along any trajectory needs.
     pub(super) fn validate_settings(&self) -> Result<(), SimError> {
+        self.faults.validate()?;
         let at_least_zero = "a finite number at least zero";
         let above_zero = "a finite number above zero";
         let n = &self.imu.noise;
@@ -418,6 +427,7 @@ impl SimConfig {
                 .calibration_truth
                 .unwrap_or(defaults.calibration_truth),
             calibration_initial: sensor.calibration_initial,
+            faults: sim.faults,
         }
     }
 }

@@ -11,13 +11,15 @@
 //!   observes `per_frame` landmarks of a persistent map, spawning new ones as tracks are lost
 //!   (`features.rs`);
 //! - optionally the global pose, at IMU time on its own grid (`global_pose.rs`);
-//! - the landmark map, ids equal to the track ids.
+//! - the landmark map, ids equal to the track ids;
+//! - then the configured sensor faults, from their own stream (`faults.rs`).
 //!
 //! Every time is a whole number of nanoseconds (`clock.rs`), so writing and reading the dataset
 //! returns it exactly.
 
 mod clock;
 mod config;
+mod faults;
 mod features;
 mod global_pose;
 mod imu;
@@ -26,6 +28,7 @@ mod noise;
 mod tests;
 
 pub use config::{ConfigError, FeatureConfig, ImuBias, SimConfig, DEFAULT_DURATION};
+pub use faults::{FaultConfig, Interval, OutlierBurst, Saturation};
 
 use crate::dataset::{ns_to_seconds, Dataset};
 use crate::trajectory::{
@@ -147,12 +150,16 @@ pub fn simulate_along(
     } else {
         Vec::new()
     };
-    Ok(Dataset {
+    let mut dataset = Dataset {
         sensor: config.sensor_config(),
         imu: imu.samples,
         frames: features.frames,
         global_poses,
         groundtruth: imu.truth,
         landmarks: features.landmarks,
-    })
+    };
+    config
+        .faults
+        .apply(&mut dataset, &config.calibration_truth, seed);
+    Ok(dataset)
 }

@@ -12,6 +12,8 @@ pub(super) enum Stream {
     Imu = 1,
     Camera = 2,
     GlobalPose = 3,
+    /// The sensor faults (`faults.rs`).
+    Faults = 4,
 }
 
 /// The stream of `sensor` for `seed`.

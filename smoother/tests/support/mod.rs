@@ -157,3 +157,18 @@ pub fn simulate(s: &Synthetic) -> Dataset {
         landmarks,
     }
 }
+
+/// The shared simulator's random motion of the accuracy tests (40 s, seed 1) with `faults`.
+pub fn random_with_faults(faults: vicalib_shared::sim::FaultConfig) -> Dataset {
+    let config = vicalib_shared::sim::SimConfig {
+        duration: Some(40.0),
+        seed: 1,
+        faults,
+        ..vicalib_shared::sim::SimConfig::default()
+    };
+    vicalib_shared::sim::simulate(&config).unwrap()
+}
+
+/// The final calibration errors the clean run stays within (`accuracy.rs`): rotation (deg),
+/// translation norm (m), |time offset| (s).
+pub const CLEAN_BOUNDS: (f64, f64, f64) = (0.1, 5e-3, 5e-4);

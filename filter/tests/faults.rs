@@ -1,0 +1,324 @@
+//! The filter on faulty sensor data (`vicalib_shared::sim::FaultConfig`): each fault is detected
+//! and handled as `msckf.rs` documents, the health check (`health.rs`, run after every frame) never
+//! fails, and for the faults the filter survives the final calibration stays within the bounds of
+//! the clean run (`calibration.rs`, [`common::CLEAN_BOUNDS`]).
+
+mod common;
+
+use common::{faulty_dataset, CLEAN_BOUNDS};
+use vicalib_filter::{feed_dataset, msckf::start_for, FilterError, Msckf, MsckfConfig};
+use vicalib_shared::dataset::Dataset;
+use vicalib_shared::estimate::{evaluate, FinalCalibrationError, RunHistory};
+use vicalib_shared::sim::{FaultConfig, Interval, OutlierBurst, Saturation};
+
+/// Length of every run (s): the clean bounds are those of a 40 s run.
+const DURATION: f64 = 40.0;
+
+/// The filter after feeding the whole of `data`, and the result of the feeding.
+fn run(data: &Dataset, config: &MsckfConfig) -> (Msckf, Result<(), FilterError>) {
+    let start = start_for(config.init.mode, &data.imu, &data.groundtruth).unwrap();
+    let mut filter = Msckf::new(config, &data.sensor, start).unwrap();
+    let result = feed_dataset(&mut filter, data, |_, _| {});
+    (filter, result)
+}
+
+/// Runs `data` to the end, healthy, and asserts the final calibration within the clean bounds.
+fn survives(data: &Dataset, config: &MsckfConfig) -> Msckf {
+    let (filter, errors) = survives_with_errors(data, config);
+    eprintln!(
+        "final calibration error {errors:?}, {:?}",
+        filter.imu_report()
+    );
+    errors.within(CLEAN_BOUNDS).unwrap();
+    filter
+}
+
+/// Runs `data` to the end, healthy and without a report of inconsistency: the filter and its
+/// final calibration errors.
+fn survives_with_errors(data: &Dataset, config: &MsckfConfig) -> (Msckf, FinalCalibrationError) {
+    let (mut filter, result) = run(data, config);
+    result.expect("the filter survives the fault");
+    filter.health().expect("healthy at the end");
+    let f = final_errors(&mut filter, data);
+    let detections = filter.inconsistencies();
+    assert!(
+        detections.is_empty(),
+        "inconsistency reported: {detections:?}"
+    );
+    (filter, f)
+}
+
+/// The final calibration errors of the estimates `filter` recorded (moved out) on `data`.
+fn final_errors(filter: &mut Msckf, data: &Dataset) -> FinalCalibrationError {
+    let samples = filter.take_estimates();
+    assert_eq!(samples.len(), filter.stats().frames);
+    let history = RunHistory {
+        estimator: "msckf".into(),
+        settings: serde_json::Value::Null,
+        samples,
+        wall_time_s: 0.0,
+        initial_covariance: None,
+        final_covariance: None,
+    };
+    let truth = data.sensor.calibration_truth.unwrap();
+    let guess = data.sensor.calibration_initial.guess;
+    evaluate(&history, &data.groundtruth, &truth, &guess)
+        .unwrap()
+        .final_calibration_error
+}
+
+fn interval(start: f64, length: f64) -> Interval {
+    Interval { start, length }
+}
+
+#[test]
+fn a_short_imu_gap_is_propagated_across() {
+    let data = faulty_dataset(
+        DURATION,
+        FaultConfig {
+            imu_dropouts: vec![interval(15.0, 0.2)],
+            ..FaultConfig::default()
+        },
+    );
+    let filter = survives(&data, &MsckfConfig::default());
+    let report = filter.imu_report();
+    assert_eq!(report.gaps, 1);
+    assert!((report.longest_gap - 0.2025).abs() < 1e-6, "{report:?}");
+}
+
+/// A 0.9 s gap on the random motion is bridged: the state after it is off by more than its
+/// covariance, so for a few seconds the gate rejects most features, which the rejection check
+/// reports, and then the filter recovers: the final calibration is within the clean bounds.
+#[test]
+fn a_gap_near_a_second_is_bridged_with_the_rejections_after_it_reported() {
+    let data = faulty_dataset(
+        DURATION,
+        FaultConfig {
+            imu_dropouts: vec![interval(15.0, 0.9)],
+            ..FaultConfig::default()
+        },
+    );
+    let (mut filter, result) = run(&data, &MsckfConfig::default());
+    result.expect("bridged without error");
+    filter.health().expect("healthy");
+    assert_eq!(filter.imu_report().gaps, 1);
+    let t0 = data.imu[0].t;
+    let first = *filter
+        .inconsistencies()
+        .first()
+        .expect("rejections reported");
+    assert!(first.t - t0 > 15.9, "{first:?}");
+    final_errors(&mut filter, &data)
+        .within(CLEAN_BOUNDS)
+        .unwrap();
+}
+
+#[test]
+fn a_longer_imu_gap_stops_the_filter_with_an_error_naming_its_time() {
+    let data = faulty_dataset(
+        20.0,
+        FaultConfig {
+            imu_dropouts: vec![interval(10.0, 1.5)],
+            ..FaultConfig::default()
+        },
+    );
+    let (filter, result) = run(&data, &MsckfConfig::default());
+    let t0 = data.imu[0].t;
+    let Err(FilterError::ImuGap(gap)) = result.clone() else {
+        panic!("expected an IMU gap error, got {result:?}");
+    };
+    assert!((gap.from - (t0 + 9.9975)).abs() < 1e-6 && (gap.to - (t0 + 11.5)).abs() < 1e-6);
+    let message = result.unwrap_err().to_string();
+    assert!(
+        message.contains(&format!("from {} s", gap.from)),
+        "{message}"
+    );
+    // The estimates before the gap stand, and the filter stays stopped.
+    let last = filter.estimates().last().expect("estimates before the gap");
+    assert!(last.t <= gap.from && last.t > gap.from - 0.2);
+    assert_eq!(filter.stopped(), Some(&FilterError::ImuGap(gap)));
+}
+
+#[test]
+fn dropped_frames_just_work() {
+    let data = faulty_dataset(
+        DURATION,
+        FaultConfig {
+            frame_drop_fraction: 0.2,
+            frame_drop_bursts: vec![interval(20.0, 1.0)],
+            ..FaultConfig::default()
+        },
+    );
+    let filter = survives(&data, &MsckfConfig::default());
+    assert_eq!(filter.stats().frames, data.frames.len());
+}
+
+#[test]
+fn a_burst_of_ten_percent_outlier_tracks_is_gated() {
+    let faults = FaultConfig {
+        outlier_bursts: vec![OutlierBurst {
+            start: 10.0,
+            length: 10.0,
+            fraction: 0.1,
+        }],
+        ..FaultConfig::default()
+    };
+    let clean = run(
+        &faulty_dataset(DURATION, FaultConfig::default()),
+        &MsckfConfig::default(),
+    )
+    .0;
+    let filter = survives(&faulty_dataset(DURATION, faults), &MsckfConfig::default());
+    // Most outlier tracks already fail the triangulation; the gate takes the rest.
+    let rejected = |f: &Msckf| f.stats().features.gated + f.stats().features.not_triangulated;
+    let (faulty, clean) = (rejected(&filter), rejected(&clean));
+    assert!(faulty > clean + 100, "rejected {faulty}, clean {clean}");
+}
+
+#[test]
+fn saturated_samples_are_detected_dropped_and_bridged() {
+    // An IMU whose range the motion's peaks exceed (the largest 0.2% of readings per sensor) after
+    // the first second.
+    let clean = faulty_dataset(DURATION, FaultConfig::default());
+    let range = |f: fn(&vicalib_shared::imu::ImuSample) -> [f64; 3]| {
+        let mut v: Vec<f64> = clean.imu.iter().flat_map(f).map(f64::abs).collect();
+        v.sort_by(f64::total_cmp);
+        v[v.len() - v.len() / 500]
+    };
+    let (gyro_range, accel_range) = (range(|s| s.w.into()), range(|s| s.a.into()));
+    let data = faulty_dataset(
+        DURATION,
+        FaultConfig {
+            imu_saturation: Some(Saturation {
+                start: 1.0,
+                length: DURATION,
+                gyro_range,
+                accel_range,
+            }),
+            ..FaultConfig::default()
+        },
+    );
+    let mut config = MsckfConfig::default();
+    config.imu_checks.gyro_range = Some(gyro_range);
+    config.imu_checks.accel_range = Some(accel_range);
+    // Survives; the final translation error (8 mm on this seed) is outside the clean 5 mm.
+    let (filter, f) = survives_with_errors(&data, &config);
+    eprintln!(
+        "final calibration error with saturated peaks: {f:?}, {:?}",
+        filter.imu_report()
+    );
+    f.within((0.5, 0.02, 2e-3)).unwrap();
+    let report = filter.imu_report();
+    assert!(report.saturated > 20, "{report:?}");
+    assert!(report.gaps >= 1);
+}
+
+#[test]
+fn a_frozen_imu_is_detected_dropped_and_bridged() {
+    let data = faulty_dataset(
+        DURATION,
+        FaultConfig {
+            imu_frozen: vec![interval(12.0, 0.3)],
+            ..FaultConfig::default()
+        },
+    );
+    let filter = survives(&data, &MsckfConfig::default());
+    // 0.3 s at 400 Hz repeat the sample before them.
+    assert_eq!(filter.imu_report().frozen, 120);
+    assert_eq!(filter.imu_report().gaps, 1);
+}
+
+#[test]
+fn a_calibration_prior_far_outside_its_sigma_is_reported() {
+    let data = faulty_dataset(
+        20.0,
+        FaultConfig {
+            initial_calibration_offset_sigma: 10.0,
+            ..FaultConfig::default()
+        },
+    );
+    let (filter, result) = run(&data, &MsckfConfig::default());
+    result.expect("the filter runs on");
+    let detections = filter.inconsistencies();
+    let first = detections.first().expect("the inconsistency is reported");
+    assert!(
+        first.t - data.imu[0].t < 3.0 && first.rejected > 0.9,
+        "{first:?}"
+    );
+    // It keeps being reported while the prior stays contradicted.
+    assert!(detections.len() >= 3, "{detections:?}");
+}
+
+/// The numbers quoted in docs/RELIABILITY_faults.md for the filter: the final calibration errors
+/// after each fault. About 10 s:
+/// `cargo test -p vicalib-filter --release --test faults -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn print_the_final_errors_after_each_fault() {
+    let cases = [
+        ("no fault", FaultConfig::default()),
+        (
+            "0.2 s gap",
+            FaultConfig {
+                imu_dropouts: vec![interval(15.0, 0.2)],
+                ..FaultConfig::default()
+            },
+        ),
+        (
+            "0.9 s gap",
+            FaultConfig {
+                imu_dropouts: vec![interval(15.0, 0.9)],
+                ..FaultConfig::default()
+            },
+        ),
+        (
+            "0.3 s frozen",
+            FaultConfig {
+                imu_frozen: vec![interval(12.0, 0.3)],
+                ..FaultConfig::default()
+            },
+        ),
+        (
+            "20% + 1 s of frames dropped",
+            FaultConfig {
+                frame_drop_fraction: 0.2,
+                frame_drop_bursts: vec![interval(20.0, 1.0)],
+                ..FaultConfig::default()
+            },
+        ),
+        (
+            "10% outlier tracks over 10 s",
+            FaultConfig {
+                outlier_bursts: vec![OutlierBurst {
+                    start: 10.0,
+                    length: 10.0,
+                    fraction: 0.1,
+                }],
+                ..FaultConfig::default()
+            },
+        ),
+        (
+            "prior 10 sigma off",
+            FaultConfig {
+                initial_calibration_offset_sigma: 10.0,
+                ..FaultConfig::default()
+            },
+        ),
+    ];
+    for (name, faults) in cases {
+        let data = faulty_dataset(DURATION, faults);
+        let (mut filter, result) = run(&data, &MsckfConfig::default());
+        let f = final_errors(&mut filter, &data);
+        println!(
+            "{name}: {result:?}; rotation {:.3} deg, translation {:.4} m, time offset {:.2e} s; {} reports, first (s, share) {:?}",
+            f.rotation_deg,
+            f.translation_norm_m,
+            f.time_offset_s,
+            filter.inconsistencies().len(),
+            filter
+                .inconsistencies()
+                .first()
+                .map(|d| (d.t - data.imu[0].t, d.rejected))
+        );
+    }
+}

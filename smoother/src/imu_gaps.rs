@@ -1,0 +1,66 @@
+//! The IMU noise of a keyframe interval that crosses a gap left by missing, saturated or frozen
+//! samples (screened out by `run_smoother`, `vicalib_shared::imu::ImuScreen`).
+//!
+//! Across a gap the preintegrated readings are the interpolant of the samples around it, not
+//! measurements, so the interval is integrated with the densities raised by the unmeasured motion,
+//! `sigma^2 + q^2` ([`ImuChecks::gap_noise`], the same model as the filter's): over a gap of length
+//! `T` the preintegrated rotation and velocity covariances grow by `(sigma_g^2 + q_g^2) T` and
+//! `(sigma_a^2 + q_a^2) T`. The whole keyframe interval (one camera period) takes the raised
+//! densities, a small overstatement next to the gap's own. A gap is a sample spacing above twice
+//! the recording's nominal one (its first spacing).
+
+use vicalib_shared::imu::{ImuChecks, ImuNoise, ImuSample};
+
+/// Whether the samples between `t0` and `t1` leave a gap (module docs).
+pub(crate) fn crosses_gap(samples: &[ImuSample], t0: f64, t1: f64) -> bool {
+    let [first, second, ..] = samples else {
+        return false;
+    };
+    let period = second.t - first.t;
+    let from = samples.partition_point(|s| s.t <= t0).saturating_sub(1);
+    let to = (samples.partition_point(|s| s.t < t1) + 1).min(samples.len());
+    samples[from..to.max(from)]
+        .windows(2)
+        .any(|w| w[1].t - w[0].t > 2.0 * period)
+}
+
+/// The noise of the keyframe interval `[t0, t1]` (module docs).
+pub(crate) fn interval_noise(
+    samples: &[ImuSample],
+    (t0, t1): (f64, f64),
+    noise: &ImuNoise,
+    checks: &ImuChecks,
+) -> ImuNoise {
+    if crosses_gap(samples, t0, t1) {
+        checks.gap_noise(noise)
+    } else {
+        *noise
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use vicalib_shared::geometry::Vec3;
+
+    #[test]
+    fn only_intervals_across_a_gap_get_the_raised_noise() {
+        let mut samples: Vec<ImuSample> = (0..100)
+            .map(|k| ImuSample {
+                t: k as f64 * 0.01,
+                w: Vec3::zeros(),
+                a: Vec3::zeros(),
+            })
+            .collect();
+        samples.drain(40..60);
+        let noise = ImuNoise::default();
+        let checks = ImuChecks::default();
+        assert_eq!(interval_noise(&samples, (0.1, 0.3), &noise, &checks), noise);
+        assert_eq!(interval_noise(&samples, (0.7, 0.9), &noise, &checks), noise);
+        let raised = interval_noise(&samples, (0.35, 0.65), &noise, &checks);
+        assert_eq!(raised, checks.gap_noise(&noise));
+        assert!(raised.gyro_noise_density > noise.gyro_noise_density);
+        // A keyframe inside the gap sees it too.
+        assert!(crosses_gap(&samples, 0.45, 0.5));
+    }
+}

@@ -1,0 +1,243 @@
+//! The smoother on faulty sensor data (`vicalib_shared::sim::FaultConfig`): each fault is handled
+//! as `run.rs` and `imu_gaps.rs` document, and for the faults it survives the final calibration
+//! stays within the bounds of the clean run (`accuracy.rs`, [`support::CLEAN_BOUNDS`]).
+
+mod support;
+
+use support::{random_with_faults, CLEAN_BOUNDS};
+use vicalib_shared::dataset::Dataset;
+use vicalib_shared::estimate::{evaluate, FinalCalibrationError};
+use vicalib_shared::sim::{FaultConfig, Interval, OutlierBurst, Saturation};
+use vicalib_smoother::{
+    run_smoother_detailed, FaultReport, Smoother, SmootherConfig, SmootherError,
+};
+
+fn interval(start: f64, length: f64) -> Interval {
+    Interval { start, length }
+}
+
+/// The final calibration errors of a run over `data` and the IMU screen's report.
+fn final_errors(data: &Dataset, config: &SmootherConfig) -> (FinalCalibrationError, FaultReport) {
+    let run = run_smoother_detailed(data, config).expect("the smoother survives");
+    let (run, report) = (run.history, run.faults);
+    let truth = data.sensor.calibration_truth.unwrap();
+    let guess = data.sensor.calibration_initial.guess;
+    let e = evaluate(&run, &data.groundtruth, &truth, &guess).unwrap();
+    (e.final_calibration_error, report)
+}
+
+/// [`final_errors`], asserted within the clean bounds.
+fn survives(data: &Dataset, config: &SmootherConfig) -> FaultReport {
+    let (f, report) = final_errors(data, config);
+    eprintln!("final calibration error {f:?}, {report:?}");
+    f.within(CLEAN_BOUNDS).unwrap();
+    report
+}
+
+#[test]
+fn a_short_imu_gap_is_integrated_across_and_the_window_stays_healthy() {
+    let data = random_with_faults(FaultConfig {
+        imu_dropouts: vec![interval(15.0, 0.2)],
+        ..FaultConfig::default()
+    });
+    let report = survives(&data, &SmootherConfig::default());
+    assert_eq!(report.imu.gaps, 1);
+    // The health check after every step around the gap (the dropout leaves no screened samples,
+    // so the smoother runs on the data as given).
+    let config = SmootherConfig::default();
+    let mut smoother = Smoother::new(&data, &config).unwrap();
+    let t0 = data.imu[0].t;
+    for frame in data.frames.iter().take_while(|f| f.stamp - t0 < 17.0) {
+        smoother.step(frame).unwrap();
+        if frame.stamp - t0 > 14.0 {
+            smoother.health().unwrap();
+        }
+    }
+}
+
+/// A 0.9 s gap on the random motion, integrated across with the raised noise: with the feature
+/// gate the smoother stays within the clean bounds (without it, the features the gap's error makes
+/// wrong pull the window off: 6 deg and 1 m at the end on this seed).
+#[test]
+fn a_gap_near_a_second_is_integrated_across_with_the_feature_gate() {
+    let data = random_with_faults(FaultConfig {
+        imu_dropouts: vec![interval(15.0, 0.9)],
+        ..FaultConfig::default()
+    });
+    let report = survives(&data, &gated());
+    assert_eq!(report.imu.gaps, 1);
+    assert!(report.inconsistencies.is_empty(), "{report:?}");
+}
+
+/// The smoother with the chi-squared feature gate at 99%.
+fn gated() -> SmootherConfig {
+    SmootherConfig {
+        feature_gate: Some(2.33),
+        ..SmootherConfig::default()
+    }
+}
+
+#[test]
+fn a_longer_imu_gap_stops_the_run_with_an_error_naming_its_time() {
+    let data = random_with_faults(FaultConfig {
+        imu_dropouts: vec![interval(10.0, 1.5)],
+        ..FaultConfig::default()
+    });
+    let result = run_smoother_detailed(&data, &SmootherConfig::default());
+    let Err(SmootherError::ImuGap(gap)) = result else {
+        panic!("expected an IMU gap error, got {result:?}");
+    };
+    let t0 = data.imu[0].t;
+    assert!((gap.from - (t0 + 9.9975)).abs() < 1e-6 && (gap.to - (t0 + 11.5)).abs() < 1e-6);
+    let message = SmootherError::ImuGap(gap).to_string();
+    assert!(
+        message.contains(&format!("from {} s to {} s", gap.from, gap.to)),
+        "{message}"
+    );
+}
+
+#[test]
+fn dropped_frames_just_work() {
+    let data = random_with_faults(FaultConfig {
+        frame_drop_fraction: 0.2,
+        frame_drop_bursts: vec![interval(20.0, 1.0)],
+        ..FaultConfig::default()
+    });
+    survives(&data, &SmootherConfig::default());
+}
+
+/// Least squares ends 1.4 deg and 0.27 m off, Huber alone 0.13 deg and 18 mm, the gate alone
+/// (which screens a feature as it joins, not the later sightings of a track turned outlier) 0.38
+/// deg and 0.1 m (`print_the_final_errors_of_each_handling`): the two together stay within the
+/// clean bounds.
+#[test]
+fn a_burst_of_ten_percent_outlier_tracks_is_rejected_by_the_gate_and_the_huber_loss() {
+    let data = random_with_faults(FaultConfig {
+        outlier_bursts: vec![OutlierBurst {
+            start: 10.0,
+            length: 10.0,
+            fraction: 0.1,
+        }],
+        ..FaultConfig::default()
+    });
+    let robust = SmootherConfig {
+        huber: Some(1.345),
+        ..gated()
+    };
+    let report = survives(&data, &robust);
+    assert!(report.gate_rejected > 100, "{report:?}");
+    assert!(report.inconsistencies.is_empty(), "{report:?}");
+}
+
+#[test]
+fn saturated_and_frozen_samples_are_dropped_and_bridged() {
+    let clean = random_with_faults(FaultConfig::default());
+    let range = |f: fn(&vicalib_shared::imu::ImuSample) -> [f64; 3]| {
+        let mut v: Vec<f64> = clean.imu.iter().flat_map(f).map(f64::abs).collect();
+        v.sort_by(f64::total_cmp);
+        v[v.len() - v.len() / 500]
+    };
+    let (gyro_range, accel_range) = (range(|s| s.w.into()), range(|s| s.a.into()));
+    let data = random_with_faults(FaultConfig {
+        imu_saturation: Some(Saturation {
+            start: 1.0,
+            length: 40.0,
+            gyro_range,
+            accel_range,
+        }),
+        imu_frozen: vec![interval(12.0, 0.3)],
+        ..FaultConfig::default()
+    });
+    let mut config = SmootherConfig::default();
+    config.imu_checks.gyro_range = Some(gyro_range);
+    config.imu_checks.accel_range = Some(accel_range);
+    let report = survives(&data, &config);
+    assert!(
+        report.imu.saturated > 20 && report.imu.frozen == 120,
+        "{report:?}"
+    );
+}
+
+/// With the gate, the smoother reports the prior 10 sigma off and still converges near the truth
+/// (0.12 deg, 17 mm, 1 ms on this seed: outside the clean bounds, inside 10x them), as its
+/// relinearization can. (That data without a fault raise no report, the gap and outlier tests
+/// with the gate assert.)
+#[test]
+fn a_calibration_prior_far_outside_its_sigma_is_reported_and_converges_near_the_truth() {
+    let data = random_with_faults(FaultConfig {
+        initial_calibration_offset_sigma: 10.0,
+        ..FaultConfig::default()
+    });
+    let (f, report) = final_errors(&data, &gated());
+    let first = report.inconsistencies.first().expect("reported");
+    assert!(first.t - data.imu[0].t < 5.0, "{first:?}");
+    let (rotation, translation, time) = CLEAN_BOUNDS;
+    f.within((10.0 * rotation, 10.0 * translation, 10.0 * time))
+        .unwrap();
+}
+
+/// The numbers quoted above and in docs/RELIABILITY_faults.md: the final calibration errors of
+/// each handling of the outlier burst, the 0.9 s gap and the wrong prior. About 40 s:
+/// `cargo test -p vicalib-smoother --release --test faults -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn print_the_final_errors_of_each_handling() {
+    let outliers = random_with_faults(FaultConfig {
+        outlier_bursts: vec![OutlierBurst {
+            start: 10.0,
+            length: 10.0,
+            fraction: 0.1,
+        }],
+        ..FaultConfig::default()
+    });
+    let gap = random_with_faults(FaultConfig {
+        imu_dropouts: vec![interval(15.0, 0.9)],
+        ..FaultConfig::default()
+    });
+    let prior = random_with_faults(FaultConfig {
+        initial_calibration_offset_sigma: 10.0,
+        ..FaultConfig::default()
+    });
+    let huber = SmootherConfig {
+        huber: Some(1.345),
+        ..SmootherConfig::default()
+    };
+    let both = SmootherConfig {
+        huber: Some(1.345),
+        ..gated()
+    };
+    let cases = [
+        (
+            "outliers, least squares",
+            &outliers,
+            SmootherConfig::default(),
+        ),
+        ("outliers, Huber", &outliers, huber),
+        ("outliers, gate", &outliers, gated()),
+        ("outliers, gate and Huber", &outliers, both),
+        ("0.9 s gap, no gate", &gap, SmootherConfig::default()),
+        ("0.9 s gap, gate", &gap, gated()),
+        (
+            "prior 10 sigma off, no gate",
+            &prior,
+            SmootherConfig::default(),
+        ),
+        ("prior 10 sigma off, gate", &prior, gated()),
+    ];
+    for (name, data, config) in cases {
+        let (f, report) = final_errors(data, &config);
+        println!(
+            "{name}: rotation {:.3} deg, translation {:.4} m, time offset {:.2e} s; gate {}/{}, {} reports, first {:?}",
+            f.rotation_deg,
+            f.translation_norm_m,
+            f.time_offset_s,
+            report.gate_rejected,
+            report.gate_tested,
+            report.inconsistencies.len(),
+            report
+                .inconsistencies
+                .first()
+                .map(|d| (d.t - data.imu[0].t, d.rejected))
+        );
+    }
+}
