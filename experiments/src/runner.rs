@@ -1,5 +1,7 @@
 //! The Monte-Carlo runner: every job in parallel, each finished one written atomically as its own
-//! file, so an interrupted sweep resumes where it stopped and loses nothing.
+//! file, so an interrupted sweep resumes where it stopped and loses nothing. A stop request
+//! ([`vicalib_shared::interrupt`], set by SIGINT or SIGTERM) is honoured between jobs: no job starts
+//! after it, the jobs already running finish and are written, and [`run_jobs`] returns an error.
 
 use crate::job::Job;
 use crate::result::JobResult;
@@ -7,6 +9,7 @@ use indicatif::{ParallelProgressIterator, ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 use vicalib_shared::atomic::write_atomic;
+use vicalib_shared::interrupt;
 
 /// The folder of job records inside an experiment directory.
 pub fn jobs_dir(out: &Path) -> PathBuf {
@@ -66,6 +69,9 @@ pub fn run_jobs(
             .par_iter()
             .progress_with(bar.clone())
             .try_for_each(|job| {
+                if let Some(signal) = interrupt::requested() {
+                    return Err(format!("interrupted by {}", signal.name()));
+                }
                 let result = execute(job);
                 let json = serde_json::to_string(&result).map_err(|e| e.to_string())?;
                 let path = job_path(out, job);

@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::path::Path;
 use std::str::FromStr;
+use vicalib_shared::dataset::{read_text, toml_error};
 use vicalib_shared::trajectory::Motion;
 
 /// The sensing cases of the paper: aiding-sensor features alone, or with global pose (Lemma 5).
@@ -113,12 +114,31 @@ pub const BUILT_IN: [(&str, &str); 3] = [
 ];
 
 impl Scenario {
-    /// Parses a scenario; `origin` names the file in errors.
+    /// Parses a scenario; `origin` names the file in errors, which are one line: the line and key
+    /// of a TOML error, the key of a bad value. The `[simulation]`, `[msckf]` and `[smoother]`
+    /// overrides are checked here too, so that a misspelt key stops the study before its first job
+    /// rather than failing every job.
     pub fn parse(text: &str, origin: &str) -> Result<Self, String> {
-        let s: Self =
-            toml::from_str(text).map_err(|e| format!("{origin}: {}", e.to_string().trim_end()))?;
+        let s: Self = toml::from_str(text)
+            .map_err(|e| toml_error(Path::new(origin), text, &e).to_string())?;
         s.validate().map_err(|e| format!("{origin}: {e}"))?;
+        s.check_overrides().map_err(|e| format!("{origin}: {e}"))?;
         Ok(s)
+    }
+
+    /// The overrides laid over the defaults, as the jobs will (`crate::pipeline`).
+    fn check_overrides(&self) -> Result<(), String> {
+        let first = crate::job::enumerate(self, 1)[0];
+        crate::pipeline::simulation_config(self, &first)?;
+        self.msckf
+            .clone()
+            .try_into::<vicalib_filter::MsckfConfig>()
+            .map_err(|e| format!("[msckf]: {}", e.to_string().trim_end()))?;
+        self.smoother
+            .clone()
+            .try_into::<vicalib_smoother::SmootherConfig>()
+            .map_err(|e| format!("[smoother]: {}", e.to_string().trim_end()))?;
+        Ok(())
     }
 
     /// A built-in scenario by name, or else a scenario file at that path.
@@ -134,7 +154,7 @@ impl Scenario {
                 names.join(", ")
             ));
         }
-        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let text = read_text(path).map_err(|e| e.to_string())?;
         Self::parse(&text, &path.display().to_string())
     }
 
@@ -183,6 +203,18 @@ mod tests {
         let e =
             Scenario::parse(&format!("{base}runs=1\nduration=1.0\nspeed=2"), "a.toml").unwrap_err();
         assert!(e.contains("speed"), "{e}");
+        let e = Scenario::parse(
+            &format!("{base}runs=1\nduration=1.0\n[msckf]\nwindw=3"),
+            "a.toml",
+        )
+        .unwrap_err();
+        assert!(e.contains("[msckf]") && e.contains("windw"), "{e}");
+        let e = Scenario::parse(
+            &format!("{base}runs=1\nduration=1.0\n[simulation]\nsed=3"),
+            "a.toml",
+        )
+        .unwrap_err();
+        assert!(e.contains("sed") && !e.contains('\n'), "{e}");
         assert!(Scenario::load("no-such-scenario")
             .unwrap_err()
             .contains("compare"));

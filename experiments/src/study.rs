@@ -16,6 +16,7 @@ use crate::tables::{
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use vicalib_shared::atomic::write_atomic;
+use vicalib_shared::interrupt;
 
 /// How to run a study.
 #[derive(Clone, Copy, Debug)]
@@ -41,6 +42,10 @@ pub struct Manifest {
     /// written. An interrupted run leaves `false` here: its job records are valid, the rest is not
     /// there yet, and running the same command again resumes.
     pub complete: bool,
+    /// The signal that stopped the run (`SIGINT`, `SIGTERM`), when one did: the directory then holds
+    /// the records of the jobs finished before it and no tables.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub interrupted: Option<String>,
 }
 
 const MANIFEST: &str = "manifest.json";
@@ -86,6 +91,7 @@ pub fn run_study(
         shard: options.shard.to_string(),
         jobs: selected.len(),
         complete: false,
+        interrupted: None,
     };
     write_manifest(out, &manifest)?;
     let results = run_jobs(
@@ -94,7 +100,14 @@ pub fn run_study(
         options.threads,
         options.progress,
         &|job: &Job| execute(scenario, job),
-    )?;
+    )
+    .or_else(|error| {
+        if let Some(signal) = interrupt::requested() {
+            manifest.interrupted = Some(signal.name());
+            write_manifest(out, &manifest)?;
+        }
+        Err(error)
+    })?;
     let rows = if options.shard == Shard::ALL {
         Some(write_report(&results, out)?)
     } else {
@@ -174,6 +187,7 @@ pub fn merge(shards: &[PathBuf], out: &Path) -> Result<Vec<ContrastRow>, String>
             shard: "1/1".into(),
             jobs: jobs.len(),
             complete: true,
+            interrupted: None,
         },
     )?;
     Ok(rows)

@@ -8,6 +8,7 @@ pub mod dataset;
 pub mod estimate;
 pub mod geometry;
 pub mod imu;
+pub mod interrupt;
 pub mod monitor;
 pub mod observability;
 pub mod rejection;

@@ -24,6 +24,7 @@ pub struct CompareArgs {
 
 pub fn run(args: CompareArgs) -> CliResult {
     let scenario = Scenario::load("compare")?;
+    super::interrupt::install()?;
     let options = StudyOptions {
         runs: args.runs,
         shard: Shard::ALL,

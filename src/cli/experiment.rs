@@ -59,6 +59,7 @@ pub fn run(args: ExperimentArgs) -> CliResult {
         return Ok(());
     }
     let scenario = Scenario::load(&args.name)?;
+    super::interrupt::install()?;
     let options = StudyOptions {
         runs: args.runs,
         shard: args.shard.unwrap_or(Shard::ALL),

@@ -3,6 +3,7 @@
 mod compare;
 mod experiment;
 mod hessian;
+mod interrupt;
 mod observability;
 mod run;
 mod simulate;

@@ -4,9 +4,14 @@
 use super::CliResult;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use vicalib_filter::{run_msckf_with_flags, MsckfConfig};
-use vicalib_shared::dataset::{read_dataset, Dataset};
-use vicalib_shared::estimate::{evaluate, output::write_run_output, RunHistory};
+use vicalib_shared::dataset::{
+    dataset_warnings, read_dataset, read_text, toml_error, Dataset, DatasetWarning,
+};
+use vicalib_shared::estimate::output::{write_interrupted_summary, write_run_output};
+use vicalib_shared::estimate::{evaluate, RunHistory};
+use vicalib_shared::interrupt;
 use vicalib_shared::monitor::{self, information::InformationFlag, MotionMonitorConfig};
 use vicalib_smoother::{run_smoother_detailed, SmootherConfig};
 
@@ -17,6 +22,16 @@ pub enum Estimator {
     Msckf,
     /// The sliding-window smoother.
     Smoother,
+}
+
+impl Estimator {
+    /// The name `summary.json` records.
+    fn name(self) -> &'static str {
+        match self {
+            Self::Msckf => vicalib_filter::ESTIMATOR,
+            Self::Smoother => "smoother",
+        }
+    }
 }
 
 #[derive(clap::Args, Debug)]
@@ -56,15 +71,17 @@ pub fn run(args: &RunArgs) -> CliResult {
             .validate()
             .map_err(|e| format!("{}: {e}", path.display()))?;
     }
-    let dataset = read_dataset(&args.data).map_err(|e| e.to_string())?;
-    let (history, flags) = match args.estimator {
-        Estimator::Msckf => run_with_progress_bar(&dataset, &config.msckf)?,
-        Estimator::Smoother => {
-            let run =
-                run_smoother_detailed(&dataset, &config.smoother).map_err(|e| e.to_string())?;
-            (run.history, run.flags)
-        }
-    };
+    let dataset = Arc::new(read_dataset(&args.data).map_err(|e| e.to_string())?);
+    print_warnings(&dataset_warnings(&args.data, &dataset));
+    super::interrupt::install()?;
+    eprintln!(
+        "vicalib: running {} on {} IMU samples and {} frames (SIGINT or SIGTERM stops it)",
+        args.estimator.name(),
+        dataset.imu.len(),
+        dataset.frames.len()
+    );
+    let motion_monitor = config.monitor.clone();
+    let (history, flags) = estimate_unless_interrupted(args, config, Arc::clone(&dataset))?;
     let evaluation = dataset.sensor.calibration_truth.and_then(|truth| {
         evaluate(
             &history,
@@ -75,7 +92,7 @@ pub fn run(args: &RunArgs) -> CliResult {
     });
     write_run_output(&args.out, &history, evaluation.as_ref())
         .map_err(|e| format!("writing {}: {e}", args.out.display()))?;
-    write_monitor(&args.out, &dataset, &history, &flags, &config.monitor)?;
+    write_monitor(&args.out, &dataset, &history, &flags, &motion_monitor)?;
     if let Some(e) = evaluation {
         let f = e.final_calibration_error;
         println!(
@@ -117,19 +134,56 @@ fn write_monitor(
     Ok(())
 }
 
+/// Prints the dataset's warnings to stderr, the first [`SHOWN_WARNINGS`] and a count of the rest.
+fn print_warnings(warnings: &[DatasetWarning]) {
+    for w in warnings.iter().take(SHOWN_WARNINGS) {
+        eprintln!("vicalib: {w}");
+    }
+    if warnings.len() > SHOWN_WARNINGS {
+        let more = warnings.len() - SHOWN_WARNINGS;
+        eprintln!("vicalib: ... and {more} more warnings of the same kinds");
+    }
+}
+
+/// How many dataset warnings `run` prints one by one.
+const SHOWN_WARNINGS: usize = 10;
+
+/// Runs the estimator on a worker thread while this one watches for SIGINT / SIGTERM. The
+/// estimators run in one pass with nothing to save midway, so a signal ends the run at once: the
+/// output directory then holds only a `summary.json` saying it is incomplete.
+fn estimate_unless_interrupted(
+    args: &RunArgs,
+    config: RunConfig,
+    dataset: Arc<Dataset>,
+) -> Result<(RunHistory, Vec<InformationFlag>), String> {
+    let estimator = args.estimator;
+    let worker = std::thread::spawn(move || match estimator {
+        Estimator::Msckf => run_with_progress_bar(&dataset, &config.msckf),
+        Estimator::Smoother => run_smoother_detailed(&dataset, &config.smoother)
+            .map(|run| (run.history, run.flags))
+            .map_err(|e| e.to_string()),
+    });
+    while !worker.is_finished() {
+        if let Some(signal) = interrupt::requested() {
+            write_interrupted_summary(&args.out, estimator.name(), &signal.name())
+                .map_err(|e| format!("writing {}: {e}", args.out.display()))?;
+            return Err(format!("run stopped by {}", signal.name()));
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    worker
+        .join()
+        .map_err(|_| "the estimator thread panicked".to_owned())?
+}
+
+/// The `--config` file: UTF-8 TOML with only the `[msckf]`, `[smoother]` and `[monitor]` tables (no
+/// table means the defaults); an error names the file, the line and the key.
 fn read_config(path: Option<&Path>) -> Result<RunConfig, String> {
     let Some(path) = path else {
         return Ok(RunConfig::default());
     };
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    toml::from_str(&text).map_err(|e| {
-        let message: Vec<String> = e
-            .to_string()
-            .split_whitespace()
-            .map(str::to_owned)
-            .collect();
-        format!("{}: {}", path.display(), message.join(" "))
-    })
+    let text = read_text(path).map_err(|e| e.to_string())?;
+    toml::from_str(&text).map_err(|e| toml_error(path, &text, &e).to_string())
 }
 
 /// Runs the MSCKF with a progress bar on stderr when stderr is a terminal.

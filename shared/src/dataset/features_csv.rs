@@ -71,7 +71,8 @@ pub(super) fn format(
 }
 
 /// The frames of `features.csv` text read from `path`. Timestamps must not decrease; lines with the
-/// same timestamp form one frame, in which a feature id appears once.
+/// same timestamp form one frame, in which a feature id appears once; one observation at least; a
+/// range above zero.
 pub(super) fn parse(
     path: &Path,
     text: &str,
@@ -106,7 +107,11 @@ pub(super) fn parse(
         }
         let uv = Vector2::new(record.real(2)?, record.real(3)?);
         let range = if range {
-            Some(record.real(RANGE)?)
+            let r = record.real(RANGE)?;
+            if r <= 0.0 {
+                return Err(record.invalid(RANGE, "a range above zero (m)", r));
+            }
+            Some(r)
         } else {
             None
         };
@@ -118,6 +123,17 @@ pub(super) fn parse(
                 observations: vec![observation],
             }),
         }
+    }
+    if frames.is_empty() {
+        let field = Field::Column(RANGE_COLUMNS[0].to_owned());
+        let expected = "at least one observation";
+        return Err(DatasetError::invalid(
+            path,
+            2,
+            field,
+            expected,
+            "the end of the file",
+        ));
     }
     Ok(frames)
 }

@@ -5,8 +5,9 @@ use std::fs;
 use std::io::ErrorKind;
 use std::path::Path;
 
-/// The UTF-8 text of a required file.
-pub(crate) fn read_text(path: &Path) -> Result<String, DatasetError> {
+/// The UTF-8 text of a required file: an error names a missing file, or the line and byte of the
+/// first byte that is not UTF-8 (a binary file).
+pub fn read_text(path: &Path) -> Result<String, DatasetError> {
     read_optional_text(path)?.ok_or_else(|| DatasetError::Missing {
         path: path.to_owned(),
     })

@@ -1,7 +1,7 @@
 //! `imu.csv`: `timestamp_ns,w_x,w_y,w_z,a_x,a_y,a_z` (EuRoC imu0 order; rad/s and m/s^2 in {I}).
 
 use super::csv::{read_time_series, TableWriter};
-use super::error::DatasetError;
+use super::error::{DatasetError, Field};
 use crate::imu::ImuSample;
 use std::path::Path;
 
@@ -17,13 +17,24 @@ pub(super) fn format(path: &Path, samples: &[ImuSample]) -> Result<String, Datas
     Ok(table.finish())
 }
 
-/// The samples of `imu.csv` text read from `path`; timestamps must strictly increase.
+/// The samples of `imu.csv` text read from `path`; timestamps must strictly increase, and there must
+/// be two samples at least (one propagation step), else the error points at the line after the last.
 pub(super) fn parse(path: &Path, text: &str) -> Result<Vec<ImuSample>, DatasetError> {
-    read_time_series(path, text, &COLUMNS, |t, record| {
+    let samples = read_time_series(path, text, &COLUMNS, |t, record| {
         Ok(ImuSample {
             t,
             w: record.vec3(1)?,
             a: record.vec3(4)?,
         })
-    })
+    })?;
+    if samples.len() < 2 {
+        return Err(DatasetError::invalid(
+            path,
+            samples.len() + 2,
+            Field::Column(COLUMNS[0].to_owned()),
+            "at least two IMU samples",
+            "the end of the file",
+        ));
+    }
+    Ok(samples)
 }

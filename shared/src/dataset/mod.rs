@@ -21,7 +21,10 @@
 //! Two things are not represented: a frame without observations (`features.csv` has one line per
 //! observation, so such a frame is not written), and a time finer than a nanosecond (rounded).
 //! Everything else the readers either reproduce exactly or reject with a [`DatasetError`] that names
-//! the file, the line, the column or key and what was expected; nothing is skipped or repaired.
+//! the file, the line, the column or key and what was expected; nothing is skipped or repaired. What
+//! is allowed but worth telling (an IMU gap) is listed by [`dataset_warnings`]. Empty data is an
+//! error for `imu.csv` (fewer than two samples) and `features.csv` (no observation); an optional file
+//! with only its header means none.
 
 mod csv;
 mod error;
@@ -34,17 +37,20 @@ mod quaternion;
 mod sensor_toml;
 mod time;
 mod types;
+mod warnings;
 
+#[cfg(test)]
+mod proptests;
 #[cfg(test)]
 mod tests;
 
 pub use error::{DatasetError, Field};
-pub(crate) use files::read_text;
-pub(crate) use sensor_toml::{
-    format as format_sensor_toml, parse_table as parse_sensor_table, toml_error,
-};
+pub use files::read_text;
+pub use sensor_toml::toml_error;
+pub(crate) use sensor_toml::{format as format_sensor_toml, parse_table as parse_sensor_table};
 pub use time::{ns_to_seconds, seconds_to_ns};
 pub use types::*;
+pub use warnings::{dataset_warnings, DatasetWarning, GAP_PERIODS};
 
 use crate::imu::ImuSample;
 use std::path::Path;
@@ -210,12 +216,22 @@ fn parse_dataset(dir: &Path, texts: &Texts) -> Result<Dataset, DatasetError> {
 /// above zero, every number finite, quaternions (Hamilton `x, y, z, w` of `R_CI`) of unit norm within
 /// 1e-6.
 pub fn read_sensor_config(path: &Path) -> Result<SensorConfig, DatasetError> {
-    sensor_toml::parse(path, &files::read_text(path)?)
+    parse_sensor_config(path, &files::read_text(path)?)
+}
+
+/// [`read_sensor_config`] of text already read from `path` (which names it in errors, unopened).
+pub fn parse_sensor_config(path: &Path, text: &str) -> Result<SensorConfig, DatasetError> {
+    sensor_toml::parse(path, text)
 }
 
 /// Reads `imu.csv`; timestamps must strictly increase.
 pub fn read_imu(path: &Path) -> Result<Vec<ImuSample>, DatasetError> {
-    imu_csv::parse(path, &files::read_text(path)?)
+    parse_imu(path, &files::read_text(path)?)
+}
+
+/// [`read_imu`] of text already read from `path`.
+pub fn parse_imu(path: &Path, text: &str) -> Result<Vec<ImuSample>, DatasetError> {
+    imu_csv::parse(path, text)
 }
 
 /// Reads `features.csv` for a sensor that measures `measurement` (which decides the `range` column).
@@ -223,20 +239,44 @@ pub fn read_features(
     path: &Path,
     measurement: MeasurementKind,
 ) -> Result<Vec<Frame>, DatasetError> {
-    features_csv::parse(path, &files::read_text(path)?, measurement)
+    parse_features(path, &files::read_text(path)?, measurement)
+}
+
+/// [`read_features`] of text already read from `path`.
+pub fn parse_features(
+    path: &Path,
+    text: &str,
+    measurement: MeasurementKind,
+) -> Result<Vec<Frame>, DatasetError> {
+    features_csv::parse(path, text, measurement)
 }
 
 /// Reads `global_pose.csv` (required here; [`read_dataset`] treats it as optional).
 pub fn read_global_poses(path: &Path) -> Result<Vec<GlobalPose>, DatasetError> {
-    poses_csv::parse_global_poses(path, &files::read_text(path)?)
+    parse_global_poses(path, &files::read_text(path)?)
+}
+
+/// [`read_global_poses`] of text already read from `path`.
+pub fn parse_global_poses(path: &Path, text: &str) -> Result<Vec<GlobalPose>, DatasetError> {
+    poses_csv::parse_global_poses(path, text)
 }
 
 /// Reads `groundtruth.csv` (required here; [`read_dataset`] treats it as optional).
 pub fn read_groundtruth(path: &Path) -> Result<Vec<GroundTruth>, DatasetError> {
-    poses_csv::parse_groundtruth(path, &files::read_text(path)?)
+    parse_groundtruth(path, &files::read_text(path)?)
+}
+
+/// [`read_groundtruth`] of text already read from `path`.
+pub fn parse_groundtruth(path: &Path, text: &str) -> Result<Vec<GroundTruth>, DatasetError> {
+    poses_csv::parse_groundtruth(path, text)
 }
 
 /// Reads `landmarks.csv` (required here; [`read_dataset`] treats it as optional).
 pub fn read_landmarks(path: &Path) -> Result<Vec<Landmark>, DatasetError> {
-    landmarks_csv::parse(path, &files::read_text(path)?)
+    parse_landmarks(path, &files::read_text(path)?)
+}
+
+/// [`read_landmarks`] of text already read from `path`.
+pub fn parse_landmarks(path: &Path, text: &str) -> Result<Vec<Landmark>, DatasetError> {
+    landmarks_csv::parse(path, text)
 }

@@ -131,7 +131,7 @@ pub(crate) fn parse_table(
 }
 
 /// A TOML error of `text` (read from `path`), with the line and the text of the line it points at.
-pub(crate) fn toml_error(path: &Path, text: &str, e: &toml::de::Error) -> DatasetError {
+pub fn toml_error(path: &Path, text: &str, e: &toml::de::Error) -> DatasetError {
     let line = e.span().map(|span| line_of(text, span.start));
     let source_line = line
         .and_then(|l| text.lines().nth(l - 1))

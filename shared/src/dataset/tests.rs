@@ -845,6 +845,19 @@ fn the_range_column_must_match_the_measurement() {
 }
 
 #[test]
+fn a_range_must_be_above_zero() {
+    let ranged = sample(MeasurementKind::Range, generic_rotation);
+    for range in ["0", "-1.5"] {
+        let line = format!("0,3,0.5,0.25,{range}");
+        let message = read_error_with_line(&ranged, file_names::FEATURES, 2, &line);
+        assert_names(
+            &message,
+            &["features.csv:2:", "column 'range'", "above zero"],
+        );
+    }
+}
+
+#[test]
 fn global_poses_need_a_global_pose_table() {
     let message = read_error_after(&bearing(), file_names::SENSOR, |text| {
         let start = text.find("[global_pose]").expect("table");

@@ -14,6 +14,8 @@ use std::path::Path;
 #[derive(Serialize)]
 struct Summary<'a> {
     estimator: &'a str,
+    /// Always true here; an interrupted run writes [`write_interrupted_summary`] instead.
+    complete: bool,
     settings: &'a serde_json::Value,
     wall_time_s: f64,
     updates: usize,
@@ -90,6 +92,7 @@ pub fn write_run_output(
     )?;
     let summary = Summary {
         estimator: &run.estimator,
+        complete: true,
         settings: &run.settings,
         wall_time_s: run.wall_time_s,
         updates: run.samples.len(),
@@ -99,6 +102,23 @@ pub fn write_run_output(
         orientation_rmse_deg: evaluation.map(|e| e.orientation_rmse_deg),
         nees: evaluation.map(|e| &e.mean_nees),
     };
+    let json = serde_json::to_string_pretty(&summary).map_err(std::io::Error::other)?;
+    write_atomic(&dir.join("summary.json"), json.as_bytes())
+}
+
+/// The `summary.json` of a run stopped by `signal` before its estimator finished: `complete: false`
+/// and the signal's name under `interrupted`. The estimate files of an earlier run in `dir` are
+/// removed, so that nothing there passes for this run's result.
+pub fn write_interrupted_summary(dir: &Path, estimator: &str, signal: &str) -> std::io::Result<()> {
+    std::fs::create_dir_all(dir)?;
+    for name in ["trajectory_tum.txt", "calibration.csv"] {
+        match std::fs::remove_file(dir.join(name)) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(e),
+            _ => {}
+        }
+    }
+    let summary =
+        serde_json::json!({"estimator": estimator, "complete": false, "interrupted": signal});
     let json = serde_json::to_string_pretty(&summary).map_err(std::io::Error::other)?;
     write_atomic(&dir.join("summary.json"), json.as_bytes())
 }
@@ -167,7 +187,26 @@ mod tests {
         .unwrap();
         assert_eq!(summary["estimator"], "msckf");
         assert_eq!(summary["updates"], 1);
+        assert_eq!(summary["complete"], true);
         assert!(summary.get("final_calibration_error").is_none());
+    }
+
+    #[test]
+    fn an_interrupted_summary_is_incomplete_and_removes_stale_estimates() {
+        let dir = tempfile::tempdir().unwrap();
+        write_run_output(dir.path(), &run(), None).unwrap();
+        write_interrupted_summary(dir.path(), "msckf", "SIGINT").unwrap();
+        let names: Vec<_> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().into_string().unwrap())
+            .collect();
+        assert_eq!(names, vec!["summary.json"]);
+        let summary: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.path().join("summary.json")).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(summary["complete"], false);
+        assert_eq!(summary["interrupted"], "SIGINT");
     }
 
     #[test]

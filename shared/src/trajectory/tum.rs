@@ -11,6 +11,7 @@ use std::fmt;
 use std::path::Path;
 
 use super::bspline::{SplineError, SplineTrajectory};
+use crate::dataset::DatasetError;
 use crate::geometry::{rotation_from_hamilton_xyzw, Rot3, Vec3};
 
 /// Largest accepted `| |q| - 1 |`: files print quaternions to 6-9 decimals (norm errors near 1e-6);
@@ -48,6 +49,8 @@ pub enum TumProblem {
     NotUnitQuaternion { norm: f64 },
     /// No pose line at all.
     NoPoses,
+    /// The file is not UTF-8 text: the first invalid byte is byte `byte` of the line.
+    NotUtf8 { byte: usize },
 }
 
 impl fmt::Display for TumProblem {
@@ -73,6 +76,12 @@ impl fmt::Display for TumProblem {
                 "expected a unit quaternion `qx qy qz qw` in columns 5-8 (norm within \
                  {QUATERNION_NORM_TOLERANCE} of 1), found norm {norm}"
             ),
+            Self::NotUtf8 { byte } => {
+                write!(
+                    f,
+                    "expected UTF-8 text, found an invalid byte at byte {byte}"
+                )
+            }
             Self::NoPoses => write!(
                 f,
                 "expected at least one pose line `t x y z qx qy qz qw`, found none"
@@ -127,16 +136,26 @@ impl std::error::Error for TrajectoryLoadError {}
 /// Reads and validates a TUM file.
 pub fn read_tum(path: &Path) -> Result<Vec<PoseSample>, TumError> {
     let file = path.display().to_string();
-    match std::fs::read_to_string(path) {
+    match crate::dataset::read_text(path) {
         Ok(text) => parse_tum(&text, &file),
-        Err(e) => Err(TumError {
+        Err(DatasetError::NotUtf8 { line, byte, .. }) => Err(TumError {
             file,
-            line: None,
+            line: Some(line),
             column: None,
-            problem: TumProblem::Io {
-                message: e.to_string(),
-            },
+            problem: TumProblem::NotUtf8 { byte },
         }),
+        Err(e) => {
+            let message = match e {
+                DatasetError::Io { source, .. } => source.to_string(),
+                _ => "no such file".to_owned(),
+            };
+            Err(TumError {
+                file,
+                line: None,
+                column: None,
+                problem: TumProblem::Io { message },
+            })
+        }
     }
 }
 
