@@ -80,7 +80,7 @@ pub fn run(args: &RunArgs) -> CliResult {
         dataset.imu.len(),
         dataset.frames.len()
     );
-    let motion_monitor = config.monitor.clone();
+    let motion_monitor = config.monitor;
     let (history, flags) = estimate_unless_interrupted(args, config, Arc::clone(&dataset))?;
     let evaluation = dataset.sensor.calibration_truth.and_then(|truth| {
         evaluate(
