@@ -15,71 +15,23 @@ use vicalib_shared::trajectory::Motion;
 /// unobservable direction keeps its initial error, which dominates the block's error norm.
 pub const CONVERGED_FRACTION: f64 = 0.2;
 
-/// The three calibration blocks of the contrast table.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Block {
-    Rotation,
-    Translation,
-    TimeOffset,
-}
+pub use vicalib_shared::state::CalibrationBlock as Block;
 
-impl Block {
-    pub const ALL: [Block; 3] = [Block::Rotation, Block::Translation, Block::TimeOffset];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Rotation => "rotation",
-            Self::Translation => "translation",
-            Self::TimeOffset => "time_offset",
-        }
-    }
-
-    /// Unit of the errors: deg, m, s.
-    pub fn unit(self) -> &'static str {
-        match self {
-            Self::Rotation => "deg",
-            Self::Translation => "m",
-            Self::TimeOffset => "s",
-        }
-    }
-
-    /// Position of the block in an `[rotation, translation, time_offset]` triple.
-    pub fn position(self) -> usize {
-        self as usize
-    }
-
-    fn final_error(self, m: &RunMetrics) -> f64 {
-        error_of(self, &m.final_error)
-    }
-
-    fn initial_error(self, m: &RunMetrics) -> f64 {
-        error_of(self, &m.initial_error)
-    }
-
-    /// The block's NEES block in the consistency table.
-    pub fn nees_block(self) -> NeesBlock {
-        match self {
-            Self::Rotation => NeesBlock::CalibRotation,
-            Self::Translation => NeesBlock::CalibTranslation,
-            Self::TimeOffset => NeesBlock::TimeOffset,
-        }
-    }
-
-    fn nees(self, m: &RunMetrics) -> Option<f64> {
-        match self {
-            Self::Rotation => m.mean_nees.calib_rotation,
-            Self::Translation => m.mean_nees.calib_translation,
-            Self::TimeOffset => m.mean_nees.time_offset,
-        }
-    }
-}
-
-fn error_of(block: Block, e: &vicalib_shared::estimate::FinalCalibrationError) -> f64 {
+/// The NEES block of the consistency table that holds a calibration block.
+pub fn nees_block(block: Block) -> NeesBlock {
     match block {
-        Block::Rotation => e.rotation_deg,
-        Block::Translation => e.translation_norm_m,
-        Block::TimeOffset => e.time_offset_s.abs(),
+        Block::Rotation => NeesBlock::CalibRotation,
+        Block::Translation => NeesBlock::CalibTranslation,
+        Block::TimeOffset => NeesBlock::TimeOffset,
+    }
+}
+
+/// A run's mean NEES of a calibration block.
+fn block_nees(block: Block, m: &RunMetrics) -> Option<f64> {
+    match block {
+        Block::Rotation => m.mean_nees.calib_rotation,
+        Block::Translation => m.mean_nees.calib_translation,
+        Block::TimeOffset => m.mean_nees.time_offset,
     }
 }
 
@@ -160,8 +112,9 @@ pub fn contrast(
         let prediction = predicted(cell.motion, global);
         let null_information = null_summaries(&records);
         for block in Block::ALL {
-            let final_error = mean(ok.iter().map(|m| block.final_error(m))).unwrap_or(f64::NAN);
-            let initial_error = mean(ok.iter().map(|m| block.initial_error(m))).unwrap_or(f64::NAN);
+            let final_error = mean(ok.iter().map(|m| m.final_error.of(block))).unwrap_or(f64::NAN);
+            let initial_error =
+                mean(ok.iter().map(|m| m.initial_error.of(block))).unwrap_or(f64::NAN);
             let converged = !ok.is_empty() && final_error <= CONVERGED_FRACTION * initial_error;
             let predicted_observable = prediction[block.position()];
             rows.push(ContrastRow {
@@ -174,8 +127,8 @@ pub fn contrast(
                 converged,
                 predicted_observable,
                 agrees: converged == predicted_observable,
-                anees: mean(ok.iter().filter_map(|m| block.nees(m))),
-                anees_in_band: block_consistency(&records, block.nees_block()).in_band,
+                anees: mean(ok.iter().filter_map(|m| block_nees(block, m))),
+                anees_in_band: block_consistency(&records, nees_block(block)).in_band,
                 null_information: null_information.clone(),
                 runs: ok.len(),
                 failed,

@@ -209,7 +209,7 @@ impl InformationMonitor {
                     sum += m;
                 }
             }
-            let prior = block.prior_information(&self.reference);
+            let prior = self.reference.information(block);
             if let Some(weak) = weak_directions(t, block, &sum, &prior, self.config.ratio) {
                 self.current.extend(weak);
             }

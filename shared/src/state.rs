@@ -35,6 +35,71 @@ pub mod index {
     }
 }
 
+/// One of the three calibration blocks of the error state `[theta_c, p_CI, t_d]`: the unit of
+/// every per-block table, flag and event.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CalibrationBlock {
+    /// `R_CI` (error `theta_c`, rad).
+    Rotation,
+    /// `p_CI` (m).
+    Translation,
+    /// `t_d` (s).
+    TimeOffset,
+}
+
+impl CalibrationBlock {
+    pub const ALL: [Self; 3] = [Self::Rotation, Self::Translation, Self::TimeOffset];
+
+    /// `rotation`, `translation` or `time_offset` (the names of files and tables).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Rotation => "rotation",
+            Self::Translation => "translation",
+            Self::TimeOffset => "time_offset",
+        }
+    }
+
+    /// Unit of the reported errors: deg, m, s.
+    pub fn unit(self) -> &'static str {
+        match self {
+            Self::Rotation => "deg",
+            Self::Translation => "m",
+            Self::TimeOffset => "s",
+        }
+    }
+
+    /// Position in an `[rotation, translation, time_offset]` triple.
+    pub fn position(self) -> usize {
+        self as usize
+    }
+
+    /// Its entries inside the calibration error state `[theta_c, p_CI, t_d]` (add
+    /// [`index::THETA_C`] for the full error state).
+    pub fn range(self) -> std::ops::Range<usize> {
+        match self {
+            Self::Rotation => 0..3,
+            Self::Translation => 3..6,
+            Self::TimeOffset => 6..7,
+        }
+    }
+
+    /// Whether an estimator with these settings estimates the block.
+    pub fn is_estimated(self, estimated: &crate::estimate::EstimatedBlocks) -> bool {
+        match self {
+            Self::Rotation => estimated.rotation,
+            Self::Translation => estimated.translation,
+            Self::TimeOffset => estimated.time_offset,
+        }
+    }
+}
+
+impl std::fmt::Display for CalibrationBlock {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// The IMU navigation state `x_I` (mean).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ImuState {

@@ -58,7 +58,7 @@ pub(crate) fn window_flags(
         let after = marginal_information(with_prior, with_prior, entries.clone(), tolerance)?;
         let before = marginal_information(&prior_only, with_prior, entries, tolerance)?;
         let m = after - before;
-        let prior = block.prior_information(sigmas);
+        let prior = sigmas.information(block);
         flags.extend(weak_directions(t, block, &m, &prior, ratio)?);
     }
     Some(flags)

@@ -7,7 +7,7 @@
 use super::{EstimateSample, RunHistory};
 use crate::dataset::GroundTruth;
 use crate::geometry::{exp_so3, log_so3, rotation_error, Vec3};
-use crate::state::Calibration;
+use crate::state::{Calibration, CalibrationBlock};
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
@@ -60,6 +60,16 @@ pub struct FinalCalibrationError {
 }
 
 impl FinalCalibrationError {
+    /// The error of one block as the tables report it: rotation angle (deg), translation norm (m),
+    /// |time offset| (s).
+    pub fn of(&self, block: CalibrationBlock) -> f64 {
+        match block {
+            CalibrationBlock::Rotation => self.rotation_deg,
+            CalibrationBlock::Translation => self.translation_norm_m,
+            CalibrationBlock::TimeOffset => self.time_offset_s.abs(),
+        }
+    }
+
     /// `Err` naming every error at or beyond its bound: rotation (deg), translation norm (m) and
     /// |time offset| (s).
     pub fn within(

@@ -18,43 +18,15 @@
 //! points 1-3): where it finds more unobservable directions than the paper, they are flagged too, so
 //! the monitor never calls a direction supported that the analysis shows is not.
 
-use serde::{Deserialize, Serialize};
-use std::fmt;
-
 use super::motion::Classification;
 use crate::geometry::{Rot3, Vec3};
+use crate::state::CalibrationBlock;
 use crate::trajectory::Motion;
-
-/// A calibration block.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Block {
-    Rotation,
-    Translation,
-    TimeOffset,
-}
-
-impl Block {
-    /// The name in `degeneracy.csv`.
-    pub fn name(self) -> &'static str {
-        match self {
-            Block::Rotation => "rotation",
-            Block::Translation => "translation",
-            Block::TimeOffset => "time_offset",
-        }
-    }
-}
-
-impl fmt::Display for Block {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
 
 /// One unsupported calibration direction.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Direction {
-    pub block: Block,
+    pub block: CalibrationBlock,
     /// Unit vector in the block's frame ({C}; `[1, 0, 0]` for `t_d`).
     pub direction: Vec3,
 }
@@ -65,7 +37,7 @@ pub fn unsupported_directions(
     global_pose: bool,
     r_ci: &Rot3,
 ) -> Vec<Direction> {
-    use Block::{Rotation as R, TimeOffset as T, Translation as P};
+    use CalibrationBlock::{Rotation as R, TimeOffset as T, Translation as P};
     let all =
         |block| [Vec3::x(), Vec3::y(), Vec3::z()].map(|direction| Direction { block, direction });
     let along = |block, v: Vec3| Direction {
@@ -128,7 +100,7 @@ mod tests {
             &r_ci,
         );
         assert_eq!(dirs.len(), 1);
-        assert_eq!(dirs[0].block, Block::Translation);
+        assert_eq!(dirs[0].block, CalibrationBlock::Translation);
         assert!((dirs[0].direction - Vec3::new(-1.0, 0.0, 0.0)).norm() < 1e-12);
     }
 
@@ -136,14 +108,14 @@ mod tests {
     fn global_pose_makes_the_time_offset_of_constant_acceleration_observable() {
         let c = class(Motion::ConstantRateAccel, Some(Vec3::y()));
         let id = Rot3::identity();
-        let blocks = |gp| -> Vec<Block> {
+        let blocks = |gp| -> Vec<CalibrationBlock> {
             unsupported_directions(&c, gp, &id)
                 .iter()
                 .map(|d| d.block)
                 .collect()
         };
-        assert!(blocks(false).contains(&Block::TimeOffset));
-        assert_eq!(blocks(true), vec![Block::Translation]);
+        assert!(blocks(false).contains(&CalibrationBlock::TimeOffset));
+        assert_eq!(blocks(true), vec![CalibrationBlock::Translation]);
         for motion in [Motion::Random, Motion::OneAxisTranslationTwoAxisRotation] {
             assert!(unsupported_directions(&class(motion, None), false, &id).is_empty());
         }

@@ -25,12 +25,13 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
 
-use super::directions::{unsupported_directions, Block};
-use super::information::{CalibrationBlock, InformationFlag};
+use super::directions::unsupported_directions;
+use super::information::InformationFlag;
 use super::motion::Classification;
 use crate::atomic::write_atomic;
 use crate::dataset::seconds_to_ns;
 use crate::geometry::{Rot3, Vec3};
+use crate::state::CalibrationBlock;
 use crate::trajectory::Motion;
 
 /// Whether an event opens or closes a flag.
@@ -45,7 +46,7 @@ pub enum Edge {
 pub struct Event {
     /// IMU time (s); written in integer ns.
     pub t: f64,
-    pub block: Block,
+    pub block: CalibrationBlock,
     /// Unit vector in the block's frame; `[1, 0, 0]` for `t_d`.
     pub direction: Vec3,
     /// `motion:<class>` or `information`.
@@ -135,7 +136,7 @@ pub fn information_events(flags: &[InformationFlag], update_interval: f64) -> Ve
                             .filter(|f| f.block == block && f.t == t)
                             .map(|f| Event {
                                 t,
-                                block: block_of(block),
+                                block,
                                 direction: Vec3::from(f.direction),
                                 reason: "information".to_owned(),
                                 information: f.information,
@@ -149,14 +150,6 @@ pub fn information_events(flags: &[InformationFlag], update_interval: f64) -> Ve
     }
     events.sort_by(|a, b| a.t.total_cmp(&b.t));
     events
-}
-
-fn block_of(block: CalibrationBlock) -> Block {
-    match block {
-        CalibrationBlock::Rotation => Block::Rotation,
-        CalibrationBlock::Translation => Block::Translation,
-        CalibrationBlock::TimeOffset => Block::TimeOffset,
-    }
 }
 
 /// The text of `degeneracy.csv` (module doc).
@@ -249,19 +242,19 @@ mod tests {
             flag(1.4, Translation, 4.0),
         ];
         let events = information_events(&flags, 0.1);
-        let rows: Vec<(f64, Block, Edge, f64)> = events
+        let rows: Vec<(f64, CalibrationBlock, Edge, f64)> = events
             .iter()
             .map(|e| (e.t, e.block, e.edge, e.information))
             .collect();
         assert_eq!(
             rows,
             vec![
-                (1.0, Block::Translation, Edge::Start, 1.0),
-                (1.1, Block::TimeOffset, Edge::Start, 0.5),
-                (1.1, Block::TimeOffset, Edge::End, 0.5),
-                (1.2, Block::Translation, Edge::End, 3.0),
-                (1.4, Block::Translation, Edge::Start, 4.0),
-                (1.4, Block::Translation, Edge::End, 4.0),
+                (1.0, CalibrationBlock::Translation, Edge::Start, 1.0),
+                (1.1, CalibrationBlock::TimeOffset, Edge::Start, 0.5),
+                (1.1, CalibrationBlock::TimeOffset, Edge::End, 0.5),
+                (1.2, CalibrationBlock::Translation, Edge::End, 3.0),
+                (1.4, CalibrationBlock::Translation, Edge::Start, 4.0),
+                (1.4, CalibrationBlock::Translation, Edge::End, 4.0),
             ]
         );
         assert!(events.iter().all(|e| e.reason == "information"));

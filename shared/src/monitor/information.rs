@@ -25,7 +25,6 @@
 //! `window` seconds; the smoother: its keyframe window's measurements, without the prior).
 
 use crate::dataset::CalibrationPrior;
-use crate::estimate::EstimatedBlocks;
 use faer::{MatRef, Side};
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
@@ -42,58 +41,7 @@ pub const DEFAULT_WINDOW: f64 = 1.0;
 /// Size of the calibration error state `[theta_c, p_CI, t_d]`.
 pub const CALIBRATION_DIM: usize = 7;
 
-/// One of the three calibration blocks.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum CalibrationBlock {
-    /// `R_CI` (error `theta_c`, rad).
-    Rotation,
-    /// `p_CI` (m).
-    Translation,
-    /// `t_d` (s).
-    TimeOffset,
-}
-
-impl CalibrationBlock {
-    pub const ALL: [Self; 3] = [Self::Rotation, Self::Translation, Self::TimeOffset];
-
-    /// `rotation`, `translation` or `time_offset`.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Rotation => "rotation",
-            Self::Translation => "translation",
-            Self::TimeOffset => "time_offset",
-        }
-    }
-
-    /// Its entries inside the calibration error state `[theta_c, p_CI, t_d]`.
-    pub fn range(self) -> Range<usize> {
-        match self {
-            Self::Rotation => 0..3,
-            Self::Translation => 3..6,
-            Self::TimeOffset => 6..7,
-        }
-    }
-
-    pub fn is_estimated(self, estimated: &EstimatedBlocks) -> bool {
-        match self {
-            Self::Rotation => estimated.rotation,
-            Self::Translation => estimated.translation,
-            Self::TimeOffset => estimated.time_offset,
-        }
-    }
-
-    /// The prior information `I / sigma^2` of the block at the reference sigmas.
-    pub fn prior_information(self, reference: &ReferenceSigmas) -> DMatrix<f64> {
-        let sigma = match self {
-            Self::Rotation => reference.theta,
-            Self::Translation => reference.p,
-            Self::TimeOffset => reference.t_d,
-        };
-        let n = self.range().len();
-        DMatrix::identity(n, n) / (sigma * sigma)
-    }
-}
+pub use crate::state::CalibrationBlock;
 
 /// Settings of the information monitor, the same in both estimators (`[monitor]`).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -136,6 +84,17 @@ impl ReferenceSigmas {
             p: prior.sigma_p,
             t_d: prior.sigma_t_d,
         }
+    }
+
+    /// The prior information `I / sigma^2` of `block` at these sigmas.
+    pub fn information(&self, block: CalibrationBlock) -> DMatrix<f64> {
+        let sigma = match block {
+            CalibrationBlock::Rotation => self.theta,
+            CalibrationBlock::Translation => self.p,
+            CalibrationBlock::TimeOffset => self.t_d,
+        };
+        let n = block.range().len();
+        DMatrix::identity(n, n) / (sigma * sigma)
     }
 }
 
@@ -408,7 +367,7 @@ mod tests {
     fn weak_directions_are_those_below_the_ratio_of_the_prior() {
         let prior = prior();
         let block = CalibrationBlock::Translation;
-        let lambda_prior = block.prior_information(&ReferenceSigmas::of(&prior));
+        let lambda_prior = ReferenceSigmas::of(&prior).information(block);
         assert!((lambda_prior[(0, 0)] - 400.0).abs() < 1e-9);
         let w = DVector::from_column_slice(&[0.0, 0.6, 0.8]);
         // 39 < 0.1 * 400 along w, 41 along the others.
@@ -426,7 +385,7 @@ mod tests {
             .is_empty());
         // t_d is one-dimensional: its direction is [+-1, 0, 0].
         let td = CalibrationBlock::TimeOffset;
-        let td_prior = td.prior_information(&ReferenceSigmas::of(&prior));
+        let td_prior = ReferenceSigmas::of(&prior).information(td);
         let flags = weak_directions(0.0, td, &DMatrix::zeros(1, 1), &td_prior, 0.1).unwrap();
         assert_eq!(flags[0].direction[0].abs(), 1.0);
     }

@@ -21,7 +21,7 @@ pub mod motion;
 mod tests;
 pub mod two_stage;
 
-pub use directions::{unsupported_directions, Block, Direction};
+pub use directions::{unsupported_directions, Direction};
 pub use events::{
     degeneracy_csv, information_events, motion_events, stretches, summary, write_degeneracy_csv,
     Edge, Event, Stretch,

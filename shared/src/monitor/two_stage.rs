@@ -75,7 +75,7 @@ pub fn last_flag(flags: &[InformationFlag]) -> Option<f64> {
 
 /// Error norms of each block, `[rotation (deg), translation (m), |t_d| (s)]`.
 pub fn block_errors(e: &FinalCalibrationError) -> [f64; 3] {
-    [e.rotation_deg, e.translation_norm_m, e.time_offset_s.abs()]
+    CalibrationBlock::ALL.map(|b| e.of(b))
 }
 
 /// The start and end errors of a pair of runs on the same data, without and with protection.
