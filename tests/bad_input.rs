@@ -5,18 +5,10 @@
 //! that claims to be complete. The one warning (an IMU gap) must not stop `run`.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn vicalib(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_vicalib"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
-fn path(p: &Path) -> &str {
-    p.to_str().expect("a UTF-8 path")
-}
+mod support;
+use support::{path, vicalib};
 
 /// How a case changes a file: the new bytes from the old text.
 type Edit = fn(&str) -> Vec<u8>;

@@ -4,17 +4,13 @@
 
 use serde_json::Value;
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
+
+mod support;
+use support::vicalib;
 
 /// Keyframes of the smoother's default window.
 const WINDOW: u64 = 11;
-
-fn vicalib(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_vicalib"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
 
 fn stdout(output: &Output) -> String {
     assert!(

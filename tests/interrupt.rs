@@ -7,13 +7,8 @@ use std::path::Path;
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-fn vicalib() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_vicalib"))
-}
-
-fn path(p: &Path) -> &str {
-    p.to_str().expect("a UTF-8 path")
-}
+mod support;
+use support::{binary, path};
 
 /// Sends `signal` (`INT`, `TERM`) to `child` with kill(1).
 fn send(child: &Child, signal: &str) {
@@ -53,7 +48,7 @@ fn job_records(out: &Path) -> Vec<std::path::PathBuf> {
 const SCENARIO: &str = "name = \"tiny\"\nmotions = [\"random\", \"circular-planar\"]\nsensing = [\"local\"]\nestimators = [\"msckf\"]\nruns = 4\nduration = 2.0\n";
 
 fn experiment(scenario: &Path, out: &Path) -> Command {
-    let mut command = vicalib();
+    let mut command = binary();
     command.args([
         "experiment",
         path(scenario),
@@ -130,7 +125,7 @@ fn an_interrupted_experiment_is_incomplete_and_a_rerun_gives_the_uninterrupted_t
 fn a_terminated_run_leaves_only_a_summary_that_says_incomplete() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("data");
-    let simulate = vicalib()
+    let simulate = binary()
         .args(["simulate", "--duration", "12", "--out", path(&data)])
         .output()
         .unwrap();
@@ -139,7 +134,7 @@ fn a_terminated_run_leaves_only_a_summary_that_says_incomplete() {
     // A complete earlier run in the same directory: its estimates must not pass for the new run's.
     std::fs::create_dir_all(&out).unwrap();
     std::fs::write(out.join("trajectory_tum.txt"), "# stale\n").unwrap();
-    let mut child = vicalib()
+    let mut child = binary()
         .args([
             "run",
             "--estimator",

@@ -3,18 +3,9 @@
 //! and the key.
 
 use std::path::Path;
-use std::process::{Command, Output};
 
-fn vicalib(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_vicalib"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
-fn path(p: &Path) -> &str {
-    p.to_str().expect("a UTF-8 path")
-}
+mod support;
+use support::{path, vicalib};
 
 fn simulate_one_axis_rotation(data: &Path) {
     let sim = vicalib(&[

@@ -5,7 +5,6 @@
 //! The expected table is what the analysis measures (docs/OBSERVABILITY.md discusses each row); where it
 //! differs from the paper's Table I / Lemma 5, the paper-claim test says so explicitly.
 
-use std::process::Command;
 use std::sync::LazyLock;
 
 use vicalib::shared::observability::{
@@ -61,6 +60,9 @@ const fn row(
 
 use Motion::*;
 use PaperVector::{Ng, Nor, Np, Npt, Ntd, Ntd2};
+
+mod support;
+use support::vicalib;
 
 const EXPECTED: [Expected; 16] = [
     row(Random, false, (0, 0, 0), (0, 0, 0), &[Ng, Np]),
@@ -246,13 +248,6 @@ fn lemma_5_fails_for_constant_rate_and_acceleration_on_the_pose_rows() {
     );
     assert_eq!(c.calibration_null_rank.time_offset, 0);
     assert_eq!(c.paper.time_offset, Outcome::Fails);
-}
-
-fn vicalib(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_vicalib"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
 }
 
 #[test]

@@ -3,25 +3,16 @@
 
 use std::collections::HashMap;
 use std::path::Path;
-use std::process::{Command, Output};
 use vicalib_shared::dataset::{file_names, read_dataset, seconds_to_ns, Dataset};
 use vicalib_shared::geometry::Vec3;
 use vicalib_shared::sensors::{feature_in_sensor, PoseAtMeasurement};
 use vicalib_shared::sim::SimConfig;
 
-fn vicalib(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_vicalib"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
+mod support;
+use support::{path, vicalib};
 
 fn text(bytes: &[u8]) -> String {
     String::from_utf8_lossy(bytes).into_owned()
-}
-
-fn path(p: &Path) -> &str {
-    p.to_str().expect("a UTF-8 path")
 }
 
 /// RMS per pixel axis of `features.csv` against `landmarks.csv` reprojected through

@@ -1,0 +1,21 @@
+//! What the binary's integration tests share: running `vicalib` and passing paths to it.
+// Each test binary compiles this module and uses a subset of it.
+#![allow(dead_code)]
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+/// The `vicalib` binary of this build, as a command to add arguments to.
+pub fn binary() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_vicalib"))
+}
+
+/// Runs `vicalib args...` to completion.
+pub fn vicalib(args: &[&str]) -> Output {
+    binary().args(args).output().expect("the binary runs")
+}
+
+/// A path as a command-line argument (the test directories are UTF-8).
+pub fn path(p: &Path) -> &str {
+    p.to_str().expect("a UTF-8 path")
+}
