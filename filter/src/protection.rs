@@ -89,15 +89,7 @@ fn protected_update(
     u: &DMatrix<f64>,
     before: DMatrix<f64>,
 ) -> Result<CalibrationChange, FilterError> {
-    let n = state.dim();
-    let (m, w) = h.shape();
-    let hp = h * state.covariance.view((first, 0), (w, n));
-    let mut s = hp.columns(first, w) * h.transpose();
-    for i in 0..m {
-        s[(i, i)] += 1.0;
-    }
-    let s = 0.5 * (&s + s.transpose());
-    let chol = nalgebra::Cholesky::new(s.clone()).ok_or(FilterError::NotPositiveDefinite(what))?;
+    let (hp, chol) = state_helper::innovation(state, first, h, what)?;
     let mut k = chol.solve(&hp).transpose();
     let c = index::THETA_C;
     let optimal_c = k.rows(c, CALIBRATION_DIM) * hp.columns(c, CALIBRATION_DIM);
@@ -110,7 +102,8 @@ fn protected_update(
     let p = &mut state.covariance;
     *p -= &khp;
     *p -= khp.transpose();
-    *p += &k * &s * k.transpose();
+    let kl = &k * chol.l();
+    *p += &kl * kl.transpose();
     state.symmetrize();
     let dx = &k * r;
     state.correct(&dx);

@@ -80,6 +80,26 @@ pub fn marginalize_oldest(state: &mut FilterState) {
     }
 }
 
+/// `H P` (`m x n`, reading only the `w` rows of `P` from `first` that `H` touches) and the
+/// Cholesky factor of the whitened innovation covariance `S = H P_w H^T + I` (symmetrized).
+pub(crate) fn innovation(
+    state: &FilterState,
+    first: usize,
+    h: &DMatrix<f64>,
+    what: &'static str,
+) -> Result<(DMatrix<f64>, nalgebra::Cholesky<f64, nalgebra::Dyn>), FilterError> {
+    let n = state.dim();
+    let (m, w) = h.shape();
+    let hp = h * state.covariance.view((first, 0), (w, n));
+    let mut s = hp.columns(first, w) * h.transpose();
+    for i in 0..m {
+        s[(i, i)] += 1.0;
+    }
+    let s = 0.5 * (&s + s.transpose());
+    let chol = nalgebra::Cholesky::new(s).ok_or(FilterError::NotPositiveDefinite(what))?;
+    Ok((hp, chol))
+}
+
 /// The EKF update with whitened measurements `r = H dx + n`, `n ~ N(0, I)`, where `H` (`m x w`)
 /// acts on the error-state columns `first..first + w` only.
 ///
@@ -100,15 +120,7 @@ pub fn update(
     r: &DVector<f64>,
     what: &'static str,
 ) -> Result<(), FilterError> {
-    let n = state.dim();
-    let (m, w) = h.shape();
-    let mut w_t = h * state.covariance.view((first, 0), (w, n));
-    let mut s = w_t.columns(first, w) * h.transpose();
-    for i in 0..m {
-        s[(i, i)] += 1.0;
-    }
-    let s = 0.5 * (&s + s.transpose());
-    let chol = nalgebra::Cholesky::new(s).ok_or(FilterError::NotPositiveDefinite(what))?;
+    let (mut w_t, chol) = innovation(state, first, h, what)?;
     chol.l_dirty().solve_lower_triangular_mut(&mut w_t);
     let mut white = r.clone();
     chol.l_dirty().solve_lower_triangular_mut(&mut white);
