@@ -4,6 +4,7 @@ pub mod aggregate;
 pub mod consistency;
 pub mod job;
 pub mod monitor;
+pub mod monitor_protection;
 pub mod pipeline;
 pub mod plots;
 pub mod prediction;

@@ -20,6 +20,7 @@ use std::path::Path;
 
 use vicalib_filter::{run_msckf, MsckfConfig};
 use vicalib_shared::atomic::write_atomic;
+use vicalib_shared::dataset::Dataset;
 use vicalib_shared::geometry::Vec3;
 use vicalib_shared::monitor::{
     monitor_history, unsupported_directions, Classification, MotionMonitorConfig,
@@ -27,6 +28,7 @@ use vicalib_shared::monitor::{
 use vicalib_shared::sim::{simulate_along, SimConfig};
 use vicalib_shared::trajectory::{ChainConfig, ChainedTrajectory, Motion};
 
+use crate::monitor_protection::run_protection_experiment;
 use crate::plots::{line_plot, Line};
 
 /// Largest angle (rad) between a detected and the true rotation axis for a detection to count.
@@ -83,7 +85,8 @@ pub struct SeedScores {
     pub random_samples: usize,
 }
 
-fn is_degenerate(motion: Motion) -> bool {
+/// Whether the class has directions it cannot support (a degenerate segment).
+pub fn is_degenerate(motion: Motion) -> bool {
     let class = Classification { motion, axis: None };
     !unsupported_directions(&class, false, &vicalib_shared::geometry::Rot3::identity()).is_empty()
 }
@@ -145,25 +148,35 @@ pub fn score(
     scores
 }
 
+/// The simulated chain of one seed (the simulator's defaults otherwise).
+pub fn simulate_seed(
+    scenario: &MonitorScenario,
+    chain: &ChainedTrajectory,
+    seed: u64,
+) -> Result<Dataset, String> {
+    let config = SimConfig {
+        seed,
+        motion_parameters: scenario.chain.motion_parameters.clone(),
+        ..SimConfig::default()
+    };
+    simulate_along(&config, chain).map_err(|e| format!("seed {seed}: {e}"))
+}
+
 /// The timeline of one seed: simulate the chain, run the MSCKF, classify its estimates.
 pub fn run_seed(
     scenario: &MonitorScenario,
     chain: &ChainedTrajectory,
     seed: u64,
 ) -> Result<Vec<(f64, Classification)>, String> {
-    let config = SimConfig {
-        seed,
-        motion_parameters: scenario.chain.motion_parameters.clone(),
-        ..SimConfig::default()
-    };
-    let dataset = simulate_along(&config, chain).map_err(|e| format!("seed {seed}: {e}"))?;
+    let dataset = simulate_seed(scenario, chain, seed)?;
     let history =
         run_msckf(&dataset, &MsckfConfig::default()).map_err(|e| format!("seed {seed}: {e}"))?;
     Ok(monitor_history(&dataset, &history, &scenario.monitor).timeline)
 }
 
 /// Runs the experiment (`runs` overrides the scenario's count) and writes `monitor.json`,
-/// `monitor.md` and `monitor-timeline.svg` (the first seed) into `out`; returns the markdown.
+/// `monitor.md` and `monitor-timeline.svg` (the first seed) into `out`, then the protection part
+/// ([`run_protection_experiment`], appended to the markdown); returns the markdown.
 pub fn run_monitor_experiment(
     scenario: &MonitorScenario,
     runs: Option<u32>,
@@ -173,8 +186,11 @@ pub fn run_monitor_experiment(
     let chain = ChainedTrajectory::new(&scenario.chain).map_err(|e| e.to_string())?;
     let axis = Vec3::from(scenario.chain.motion_parameters.axis).normalize();
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    let seeds: Vec<u64> = (0..runs.unwrap_or(scenario.runs))
+        .map(|i| scenario.first_seed + u64::from(i))
+        .collect();
     let mut all = Vec::new();
-    for seed in (0..runs.unwrap_or(scenario.runs)).map(|i| scenario.first_seed + u64::from(i)) {
+    for &seed in &seeds {
         let timeline = run_seed(scenario, &chain, seed)?;
         if all.is_empty() {
             timeline_plot(&out.join("monitor-timeline.svg"), &chain, &timeline, seed)?;
@@ -190,7 +206,9 @@ pub fn run_monitor_experiment(
     let json = serde_json::to_string_pretty(&all).map_err(|e| e.to_string())?;
     write_atomic(&out.join("monitor.json"), json.as_bytes())
         .map_err(|e| format!("{}: {e}", out.display()))?;
-    let md = markdown(&all);
+    let mut md = markdown(&all);
+    md.push_str("\n## Protection\n\n");
+    md.push_str(&run_protection_experiment(scenario, &chain, &seeds, out)?);
     write_atomic(&out.join("monitor.md"), md.as_bytes())
         .map_err(|e| format!("{}: {e}", out.display()))?;
     Ok(md)

@@ -11,7 +11,7 @@ use vicalib_shared::dataset::Dataset;
 use vicalib_shared::estimate::{evaluate, Evaluation};
 use vicalib_shared::monitor::information::{CalibrationBlock, InformationFlag, ReferenceSigmas};
 use vicalib_shared::monitor::two_stage::{
-    compare_protection, flags_along, last_flag, monitor_against, Comparison, DEGENERATE_MOTIONS,
+    compare_protection, flags_along, last_flag, monitor_against, Comparison,
 };
 use vicalib_shared::sim::SimConfig;
 use vicalib_shared::trajectory::Motion;
@@ -75,15 +75,4 @@ fn protection_holds_the_translation_along_the_axis_of_a_one_axis_rotation() {
     assert!((held - start).abs() < 1e-5, "held: {start} -> {held}");
     assert!((free - start).abs() > 1e-5, "free: {start} -> {free}");
     assert!(c.held[1] <= 1.1 * c.start[1], "{c:?}");
-}
-
-/// The table of docs/MONITOR_information.md (filter rows):
-/// `cargo test -p vicalib-filter --release --test protection -- --ignored --nocapture`.
-#[test]
-#[ignore = "a table for the docs, 40 s per run"]
-fn two_stage_table() {
-    for motion in DEGENERATE_MOTIONS {
-        let (c, _) = two_stage(motion, 40.0);
-        println!("{}", c.row(&format!("msckf, {motion:?}")));
-    }
 }

@@ -7,7 +7,7 @@ use vicalib_shared::dataset::Dataset;
 use vicalib_shared::estimate::{evaluate, Evaluation};
 use vicalib_shared::monitor::information::{CalibrationBlock, InformationFlag, ReferenceSigmas};
 use vicalib_shared::monitor::two_stage::{
-    compare_protection, flags_along, last_flag, monitor_against, Comparison, DEGENERATE_MOTIONS,
+    compare_protection, flags_along, last_flag, monitor_against, Comparison,
 };
 use vicalib_shared::sim::{simulate, SimConfig};
 use vicalib_shared::trajectory::Motion;
@@ -76,7 +76,7 @@ fn random_motion_flags_nothing_once_the_first_window_is_full() {
 
 /// Measured (seed 0, 5 s): translation error 2.062 mm at the start, 2.121 mm at the end with and
 /// without protection; along the axis it moves by 0.03 um without, 0.45 um with (the prior keeps
-/// the smoother from drifting there on this data; docs/MONITOR_information.md).
+/// the smoother from drifting there on this data; docs/MONITOR.md).
 #[test]
 fn protection_holds_the_translation_along_the_axis_of_a_one_axis_rotation() {
     let (c, flags) = two_stage(Motion::OneAxisRotation, DURATION);
@@ -87,15 +87,4 @@ fn protection_holds_the_translation_along_the_axis_of_a_one_axis_rotation() {
     println!("{c:?}");
     assert!((held - start).abs() < 2e-6, "held: {start} -> {held}");
     assert!(c.held[1] <= 1.1 * c.start[1], "{c:?}");
-}
-
-/// The table of docs/MONITOR_information.md (smoother rows):
-/// `cargo test -p vicalib-smoother --release --test protection -- --ignored --nocapture`.
-#[test]
-#[ignore = "a table for the docs, 20 s per run"]
-fn two_stage_table() {
-    for motion in DEGENERATE_MOTIONS {
-        let (c, _) = two_stage(motion, 20.0);
-        println!("{}", c.row(&format!("smoother, {motion:?}")));
-    }
 }

@@ -1,6 +1,11 @@
-//! The two-stage setup of the protection checks: a dataset restarted as after a calibrating segment
-//! (until the chained segment trajectories exist, a degenerate dataset started this way stands for
-//! a degenerate segment that follows a random one).
+//! The two-stage setup of the estimators' default protection tests (filter/tests/protection.rs,
+//! smoother/tests/protection.rs): a single-primitive dataset restarted as after a calibrating
+//! segment. The protection evaluation itself runs on the chained scenario
+//! (`vicalib experiment monitor`, experiments/src/monitor_protection.rs, docs/MONITOR.md); this
+//! setup is kept because it is the fastest check that a flagged direction is held (5-12 s of one
+//! primitive, against a 10 s random segment before any degenerate one in the chain), and because
+//! its tight restart prior isolates the held direction from the correlations a real first segment
+//! leaves.
 
 use crate::dataset::Dataset;
 use crate::estimate::{Evaluation, FinalCalibrationError};
@@ -8,7 +13,6 @@ use crate::geometry::{perturb, Vec3};
 use crate::monitor::information::{
     CalibrationBlock, InformationFlag, InformationMonitorConfig, ReferenceSigmas,
 };
-use crate::trajectory::Motion;
 
 /// Sets the calibration guess of a simulated `data` about one sigma of a converged filter from the
 /// truth (0.06 deg, 2 mm, 0.1 ms) with sigmas to match (1 mrad, 2 mm, 0.2 ms); `None` without a
@@ -33,14 +37,6 @@ pub fn monitor_against(reference: ReferenceSigmas, protect: bool) -> Information
         ..InformationMonitorConfig::default()
     }
 }
-
-/// The degenerate motions of the protection table.
-pub const DEGENERATE_MOTIONS: [Motion; 4] = [
-    Motion::OneAxisRotation,
-    Motion::CircularPlanar,
-    Motion::StraightLine,
-    Motion::ConstantRateAccel,
-];
 
 /// Restarts `data` near the truth ([`start_near_truth`]) and compares the runs of `run(data,
 /// protect)` without and with protection, along the IMU y axis; also returns the protected run's
@@ -103,16 +99,6 @@ impl Comparison {
             ],
         }
     }
-
-    /// A markdown row: `label`, then per block the end/start ratios without and with protection.
-    pub fn row(&self, label: &str) -> String {
-        let mut row = format!("| {label} |");
-        for b in 0..3 {
-            let ratio = |end: f64| end / self.start[b];
-            row += &format!(" {:.2} | {:.2} |", ratio(self.free[b]), ratio(self.held[b]));
-        }
-        row
-    }
 }
 
 #[cfg(test)]
@@ -141,7 +127,7 @@ mod tests {
     }
 
     #[test]
-    fn flags_along_an_axis_and_the_row_of_a_comparison() {
+    fn flags_along_an_axis_and_the_last_flag() {
         let flag = |t, direction| InformationFlag {
             t,
             block: CalibrationBlock::Translation,
@@ -154,15 +140,5 @@ mod tests {
         assert_eq!(flags_along(&flags, 1.0, translation, 1), (1, true));
         assert_eq!(flags_along(&flags, 0.0, translation, 1), (2, false));
         assert_eq!(last_flag(&flags), Some(2.5));
-        let c = Comparison {
-            start: [1.0, 2.0, 4.0],
-            free: [2.0, 2.0, 1.0],
-            held: [1.0, 1.0, 4.0],
-            along: [0.0; 3],
-        };
-        assert_eq!(
-            c.row("x"),
-            "| x | 2.00 | 1.00 | 1.00 | 0.50 | 0.25 | 1.00 |"
-        );
     }
 }
