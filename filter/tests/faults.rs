@@ -249,8 +249,8 @@ fn a_calibration_prior_far_outside_its_sigma_is_reported() {
     assert!(detections.len() >= 3, "{detections:?}");
 }
 
-/// The numbers quoted in docs/RELIABILITY_faults.md for the filter: the final calibration errors
-/// after each fault. About 10 s:
+/// The numbers quoted in docs/RELIABILITY.md ("Sensor faults") for the filter: the final
+/// calibration errors after each fault. About 10 s:
 /// `cargo test -p vicalib-filter --release --test faults -- --ignored --nocapture`.
 #[test]
 #[ignore]

@@ -7,16 +7,13 @@
 //! `T` the preintegrated rotation and velocity covariances grow by `(sigma_g^2 + q_g^2) T` and
 //! `(sigma_a^2 + q_a^2) T`. The whole keyframe interval (one camera period) takes the raised
 //! densities, a small overstatement next to the gap's own. A gap is a sample spacing above twice
-//! the recording's nominal one (its first spacing).
+//! the recording's nominal one (its first spacing, `Smoother`'s `imu_period`).
 
 use vicalib_shared::imu::{ImuChecks, ImuNoise, ImuSample};
 
-/// Whether the samples between `t0` and `t1` leave a gap (module docs).
-pub(crate) fn crosses_gap(samples: &[ImuSample], t0: f64, t1: f64) -> bool {
-    let [first, second, ..] = samples else {
-        return false;
-    };
-    let period = second.t - first.t;
+/// Whether the samples between `t0` and `t1` leave a gap, a spacing above `2 period` (module docs;
+/// `period` is the recording's, not the first spacing of `samples`, which a stream prunes).
+pub(crate) fn crosses_gap(samples: &[ImuSample], period: f64, t0: f64, t1: f64) -> bool {
     let from = samples.partition_point(|s| s.t <= t0).saturating_sub(1);
     let to = (samples.partition_point(|s| s.t < t1) + 1).min(samples.len());
     samples[from..to.max(from)]
@@ -27,11 +24,12 @@ pub(crate) fn crosses_gap(samples: &[ImuSample], t0: f64, t1: f64) -> bool {
 /// The noise of the keyframe interval `[t0, t1]` (module docs).
 pub(crate) fn interval_noise(
     samples: &[ImuSample],
+    period: f64,
     (t0, t1): (f64, f64),
     noise: &ImuNoise,
     checks: &ImuChecks,
 ) -> ImuNoise {
-    if crosses_gap(samples, t0, t1) {
+    if crosses_gap(samples, period, t0, t1) {
         checks.gap_noise(noise)
     } else {
         *noise
@@ -55,12 +53,21 @@ mod tests {
         samples.drain(40..60);
         let noise = ImuNoise::default();
         let checks = ImuChecks::default();
-        assert_eq!(interval_noise(&samples, (0.1, 0.3), &noise, &checks), noise);
-        assert_eq!(interval_noise(&samples, (0.7, 0.9), &noise, &checks), noise);
-        let raised = interval_noise(&samples, (0.35, 0.65), &noise, &checks);
+        let p = 0.01;
+        assert_eq!(
+            interval_noise(&samples, p, (0.1, 0.3), &noise, &checks),
+            noise
+        );
+        assert_eq!(
+            interval_noise(&samples, p, (0.7, 0.9), &noise, &checks),
+            noise
+        );
+        let raised = interval_noise(&samples, p, (0.35, 0.65), &noise, &checks);
         assert_eq!(raised, checks.gap_noise(&noise));
         assert!(raised.gyro_noise_density > noise.gyro_noise_density);
         // A keyframe inside the gap sees it too.
-        assert!(crosses_gap(&samples, 0.45, 0.5));
+        assert!(crosses_gap(&samples, p, 0.45, 0.5));
+        // The period is the recording's: a buffer that starts across the gap still sees it.
+        assert!(crosses_gap(&samples[39..], p, 0.45, 0.5));
     }
 }

@@ -273,7 +273,8 @@ mod tests {
         let window = smoother.window.as_mut().unwrap();
         window.calibration = data.sensor.calibration_truth.unwrap();
         for k in &mut window.keyframes {
-            k.state = initial_state(data, k.t).unwrap();
+            let noise = &data.sensor.imu.noise;
+            k.state = initial_state(&data.groundtruth, &data.imu, noise, k.t).unwrap();
         }
         let first = window.keyframes[0].id;
         for f in window.features.values_mut() {

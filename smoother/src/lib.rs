@@ -13,7 +13,8 @@
 //! - `solver`, `bounded`: Levenberg-Marquardt, the box-constrained step (clarabel);
 //! - `marginalization`, `prior`: the oldest keyframe into a first-estimate linear prior;
 //! - [`inspection`]: spectrum, rank, nullspace and marginal information of the window;
-//! - `protection`: the information monitor and the step that holds weak calibration directions.
+//! - `protection`: the information monitor and the step that holds weak calibration directions;
+//! - `stream`: [`SmootherStream`], the smoother fed one measurement at a time with bounded buffers.
 
 mod bounded;
 mod config;
@@ -32,6 +33,7 @@ mod protection;
 mod run;
 mod smoother;
 mod solver;
+mod stream;
 /// The synthetic datasets of the integration tests, for the unit tests.
 #[cfg(test)]
 #[path = "../tests/support/mod.rs"]
@@ -43,3 +45,4 @@ pub use error::SmootherError;
 pub use run::{run_smoother, run_smoother_detailed, FaultReport, SmootherRun};
 pub use smoother::Smoother;
 pub use solver::SolveReport;
+pub use stream::{SmootherStream, StreamSizes};

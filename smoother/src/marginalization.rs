@@ -153,7 +153,7 @@ mod tests {
         }
 
         assert_eq!(marginalized, MARGINALIZED);
-        let context = smoother.context;
+        let context = smoother.context();
         let mut window = smoother.window.clone().unwrap();
         let scope = Scope::Window { prior: true };
         let whole = linearize(&context, &window, scope, FeatureSet::Conditioned).unwrap();

@@ -39,6 +39,8 @@ pub(crate) fn depth_is_known(l: &Matrix3<f64>, rho: f64) -> bool {
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Context<'a> {
     pub imu: &'a [ImuSample],
+    /// The recording's nominal IMU sample period (`imu_gaps.rs`).
+    pub imu_period: f64,
     pub noise: ImuNoise,
     pub features: FeatureModel,
     pub global_pose: Option<GlobalPoseConfig>,
@@ -548,7 +550,7 @@ mod tests {
         for frame in &data.frames {
             smoother.step(frame).unwrap();
         }
-        let context = smoother.context;
+        let context = smoother.context();
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         for case in 0..4 {
             // A state away from the optimum, t_d away from every keyframe's t_d_lin.

@@ -16,16 +16,26 @@ use crate::solver::{fixed_indices, hold_fixed, solve, SolveReport};
 use crate::window::{GlobalPoseLink, Keyframe, Window, KEYFRAME_DIM};
 use crate::SmootherError;
 use nalgebra::{DMatrix, SMatrix};
+use std::borrow::Cow;
 use std::collections::BTreeMap;
-use vicalib_shared::dataset::{Dataset, Frame};
+use vicalib_shared::dataset::{
+    CalibrationPrior, Dataset, Frame, GlobalPose, GroundTruth, SensorConfig,
+};
 use vicalib_shared::estimate::{
     CalibrationCovariance, EstimateSample, JointCovariance, PoseCovariance,
 };
-use vicalib_shared::imu::{interpolate, propagate, ImuFactor, Preintegrated};
+use vicalib_shared::imu::{interpolate, propagate, ImuFactor, ImuSample, Preintegrated};
 use vicalib_shared::monitor::information::InformationFlag;
 use vicalib_shared::rejection::{Inconsistency, RejectionCheck};
 use vicalib_shared::sensors::ImuPose;
 use vicalib_shared::state::{index, Calibration};
+
+/// The IMU samples, global poses and ground truth a smoother reads (borrowed or owned).
+pub(crate) type Measurements<'a> = (
+    Cow<'a, [ImuSample]>,
+    Cow<'a, [GlobalPose]>,
+    Cow<'a, [GroundTruth]>,
+);
 
 /// The window, its newest keyframe and a block of the covariance ([`Smoother::newest_marginal`]).
 type NewestMarginal<'w> = (&'w Window, &'w Keyframe, DMatrix<f64>);
@@ -55,18 +65,40 @@ fn marginal_covariance(
     }))
 }
 
+/// `base` with the IMU samples `imu` (a function of the two fields, so that the window can be
+/// borrowed mutably beside it).
+fn with_imu<'s>(base: &Context<'static>, imu: &'s [ImuSample]) -> Context<'s> {
+    Context { imu, ..*base }
+}
+
+/// The nominal sample period of a recording: its first spacing (`imu_gaps.rs`; infinite with fewer
+/// than two samples, so no gap is seen).
+pub(crate) fn nominal_period(imu: &[ImuSample]) -> f64 {
+    match imu {
+        [first, second, ..] => second.t - first.t,
+        _ => f64::INFINITY,
+    }
+}
+
 /// Keyframes closer than this in IMU time (s) are not added (a frame too close to the last).
 const MIN_KEYFRAME_GAP: f64 = 1e-4;
 
-/// A sliding-window smoother over one dataset.
+/// A sliding-window smoother, over a borrowed dataset ([`Smoother::new`]) or over the samples it
+/// is fed ([`crate::SmootherStream`], which owns and prunes them).
 #[derive(Clone, Debug)]
 pub struct Smoother<'a> {
-    dataset: &'a Dataset,
     config: SmootherConfig,
-    pub(crate) context: Context<'a>,
+    initial: CalibrationPrior,
+    /// The IMU samples (all of a dataset's, or a stream's buffer).
+    pub(crate) imu: Cow<'a, [ImuSample]>,
+    pub(crate) global_poses: Cow<'a, [GlobalPose]>,
+    /// Ground truth for the first keyframe's state ([`initial_state`]).
+    truth: Cow<'a, [GroundTruth]>,
+    /// The context without its IMU samples ([`Smoother::context`] adds them).
+    pub(crate) base: Context<'static>,
     pub(crate) window: Option<Window>,
     /// Next global pose not yet tied to a keyframe.
-    next_global: usize,
+    pub(crate) next_global: usize,
     next_keyframe: u64,
     /// Normal equations at the estimates of the last solve.
     last: Option<NormalEquations>,
@@ -86,13 +118,32 @@ pub struct Smoother<'a> {
 impl<'a> Smoother<'a> {
     /// A smoother for `dataset`; fails on an invalid configuration.
     pub fn new(dataset: &'a Dataset, config: &SmootherConfig) -> Result<Self, SmootherError> {
+        let data = (
+            Cow::Borrowed(dataset.imu.as_slice()),
+            Cow::Borrowed(dataset.global_poses.as_slice()),
+            Cow::Borrowed(dataset.groundtruth.as_slice()),
+        );
+        Self::over(&dataset.sensor, config, data, nominal_period(&dataset.imu))
+    }
+
+    /// A smoother over `imu`, global poses and ground truth, the IMU's nominal sample period
+    /// `imu_period` (`imu_gaps.rs`).
+    pub(crate) fn over(
+        sensor: &SensorConfig,
+        config: &SmootherConfig,
+        (imu, global_poses, truth): Measurements<'a>,
+        imu_period: f64,
+    ) -> Result<Self, SmootherError> {
         config.validate().map_err(SmootherError::Config)?;
-        let sensor = &dataset.sensor;
         Ok(Self {
-            dataset,
             config: config.clone(),
-            context: Context {
-                imu: &dataset.imu,
+            initial: sensor.calibration_initial,
+            imu,
+            global_poses,
+            truth,
+            base: Context {
+                imu: &[],
+                imu_period,
                 noise: sensor.imu.noise,
                 features: FeatureModel::new(sensor, config.huber),
                 global_pose: sensor.global_pose,
@@ -110,30 +161,39 @@ impl<'a> Smoother<'a> {
         })
     }
 
+    /// The context of the factors: the IMU samples with [`Smoother::base`].
+    pub(crate) fn context(&self) -> Context<'_> {
+        with_imu(&self.base, &self.imu)
+    }
+
+    /// The IMU time of `frame` at the current `t_d` estimate, `stamp - t_d_hat`.
+    pub(crate) fn imu_time(&self, frame: &Frame) -> f64 {
+        let t_d = self
+            .window
+            .as_ref()
+            .map_or(self.initial.guess.t_d, |w| w.calibration.t_d);
+        frame.stamp - t_d
+    }
+
     /// Adds the keyframe of `frame` (at IMU time `stamp - t_d_hat`) with its IMU factor, global poses
     /// and feature sightings. Returns `false` (and adds nothing) when that time is outside the IMU
     /// samples or not after the newest keyframe.
     pub fn add_frame(&mut self, frame: &Frame) -> Result<bool, SmootherError> {
-        let imu = self.context.imu;
-        let t_d = self
-            .window
-            .as_ref()
-            .map_or(self.dataset.sensor.calibration_initial.guess.t_d, |w| {
-                w.calibration.t_d
-            });
-        let t = frame.stamp - t_d;
+        let imu: &[ImuSample] = &self.imu;
+        let period = self.base.imu_period;
+        let t = self.imu_time(frame);
         let Ok(sample) = interpolate(imu, t) else {
             return Ok(false);
         };
         // No keyframe inside an IMU gap: its pose would rest on interpolated readings only.
-        if crosses_gap(imu, t, t) {
+        if crosses_gap(imu, period, t, t) {
             return Ok(false);
         }
         let id = self.next_keyframe;
         match &mut self.window {
             None => {
-                let state = initial_state(self.dataset, t)?;
-                let initial = &self.dataset.sensor.calibration_initial;
+                let state = initial_state(&self.truth, imu, &self.base.noise, t)?;
+                let initial = &self.initial;
                 self.window = Some(Window {
                     keyframes: Vec::new(),
                     imu_factors: Vec::new(),
@@ -145,7 +205,7 @@ impl<'a> Smoother<'a> {
                     next_feature: 0,
                 });
                 self.push_keyframe(frame, t, sample.w, state);
-                self.next_global = self.dataset.global_poses.partition_point(|g| g.t < t);
+                self.next_global = self.global_poses.partition_point(|g| g.t < t);
                 self.initial_covariance = self.prior_covariance(t)?;
             }
             Some(window) => {
@@ -157,13 +217,13 @@ impl<'a> Smoother<'a> {
                 }
                 let span = (newest.t, t);
                 let checks = &self.config.imu_checks;
-                let noise = &interval_noise(imu, span, &self.context.noise, checks);
+                let noise = &interval_noise(imu, period, span, &self.base.noise, checks);
                 let s = &newest.state;
                 let state = propagate(s, imu, newest.t, t, noise)?.state;
                 let pre = Preintegrated::new(imu, newest.t, t, &s.b_g, &s.b_a, noise)?;
                 window.imu_factors.push(ImuFactor::new(pre, noise)?);
                 let from = newest.id;
-                let globals = &self.dataset.global_poses;
+                let globals = &self.global_poses;
                 while self.next_global < globals.len() && globals[self.next_global].t < t {
                     let g = &globals[self.next_global];
                     window.global_poses.push(GlobalPoseLink {
@@ -202,15 +262,16 @@ impl<'a> Smoother<'a> {
             w_m,
             state,
         });
+        let context = with_imu(&self.base, &self.imu);
         add_sightings(
-            &self.context,
+            &context,
             window,
             id,
             &frame.observations,
             self.config.initial_depth,
         );
         let (tested, rejected) = activate(
-            &self.context,
+            &context,
             window,
             self.config.min_observations,
             self.config.feature_gate,
@@ -225,13 +286,14 @@ impl<'a> Smoother<'a> {
     /// monitor's latest verdict when protection is on, then gives the monitor's verdict on the
     /// solved window when it is active ([`crate::protection`]).
     pub fn solve(&mut self) -> Result<SolveReport, SmootherError> {
+        let context = with_imu(&self.base, &self.imu);
         let window = self.window.as_mut().ok_or(SmootherError::NoFrames)?;
         let monitor = self.config.monitor;
         let held = monitor
             .protect
             .then(|| HeldBasis::new(&self.current, window.calibration_offset()))
             .flatten();
-        let (report, system) = solve(&self.context, window, &self.config, held.as_ref())?;
+        let (report, system) = solve(&context, window, &self.config, held.as_ref())?;
         let reference = system.h.clone();
         self.last = Some(system);
         if monitor.is_active() {
@@ -248,7 +310,7 @@ impl<'a> Smoother<'a> {
         };
         let t = window.keyframes.last().map_or(0.0, |k| k.t);
         let monitor = &self.config.monitor;
-        let sigmas = monitor.reference_sigmas(&self.dataset.sensor.calibration_initial);
+        let sigmas = monitor.reference_sigmas(&self.initial);
         let offset = window.calibration_offset();
         let estimated = &self.config.estimate;
         self.current = window_flags(t, reference, &h, offset, estimated, &sigmas, monitor.ratio)
@@ -270,9 +332,10 @@ impl<'a> Smoother<'a> {
 
     /// Marginalizes the oldest keyframe once the window holds `config.window` keyframes.
     pub fn marginalize_if_full(&mut self) -> Result<(), SmootherError> {
+        let context = with_imu(&self.base, &self.imu);
         if let Some(window) = self.window.as_mut() {
             if window.keyframes.len() >= self.config.window {
-                marginalize_oldest(&self.context, window)?;
+                marginalize_oldest(&context, window)?;
                 self.last = None;
             }
         }
@@ -401,7 +464,7 @@ impl<'a> Smoother<'a> {
             return Ok(None);
         };
         let system = linearize(
-            &self.context,
+            &self.context(),
             window,
             Scope::Window { prior },
             FeatureSet::Conditioned,
@@ -416,7 +479,7 @@ impl<'a> Smoother<'a> {
         };
         let scope = Scope::Window { prior: true };
         Ok(Some(
-            linearize(&self.context, window, scope, FeatureSet::Conditioned)?.b,
+            linearize(&self.context(), window, scope, FeatureSet::Conditioned)?.b,
         ))
     }
 

@@ -104,7 +104,13 @@ fn refresh_preintegration(
             || (state.b_a - pre.b_a).norm() > config.rebias_accel
         {
             let span = (pre.t_i, pre.t_j);
-            let noise = interval_noise(context.imu, span, &context.noise, &config.imu_checks);
+            let noise = interval_noise(
+                context.imu,
+                context.imu_period,
+                span,
+                &context.noise,
+                &config.imu_checks,
+            );
             let again = Preintegrated::new(
                 context.imu,
                 pre.t_i,

@@ -176,8 +176,8 @@ fn a_calibration_prior_far_outside_its_sigma_is_reported_and_converges_near_the_
         .unwrap();
 }
 
-/// The numbers quoted above and in docs/RELIABILITY_faults.md: the final calibration errors of
-/// each handling of the outlier burst, the 0.9 s gap and the wrong prior. About 40 s:
+/// The numbers quoted above and in docs/RELIABILITY.md ("Sensor faults"): the final calibration
+/// errors of each handling of the outlier burst, the 0.9 s gap and the wrong prior. About 40 s:
 /// `cargo test -p vicalib-smoother --release --test faults -- --ignored --nocapture`.
 #[test]
 #[ignore]

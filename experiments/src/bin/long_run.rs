@@ -1,33 +1,33 @@
-//! `long-run`: memory and per-step time of the MSCKF over a long simulated run, streamed.
+//! `long-run`: memory and per-step time of an estimator over a long simulated run, streamed.
 //!
 //! ```text
 //! cargo run --release -p vicalib-experiments --bin long-run -- \
-//!     --estimator msckf --minutes 60 [--out long_run_msckf.json]
+//!     --estimator msckf|smoother --minutes 60 [--out long_run_ESTIMATOR.json]
 //! ```
 //!
 //! The random motion of the default simulation (400 Hz IMU, 10 Hz camera, 100 features a frame) is
 //! generated one minute at a time along one trajectory of the whole length, and fed through
-//! `Msckf::feed_*` without holding more than that minute: chunk `k` covers `[60 k, 60 (k + 1)]`
+//! `Msckf::feed_*` or `SmootherStream::feed_*` without holding more than that minute: chunk `k` covers `[60 k, 60 (k + 1)]`
 //! s, from seed `k`, its IMU biases starting at the previous chunk's last true biases, its feature
 //! ids offset by `k << 32` (so the tracks of one chunk end at its end, as a tracker reset). After
 //! every minute the program records VmRSS and VmHWM (`/proc/self/status`), the mean wall and CPU
 //! (`/proc/thread-self/schedstat`) time of a camera step (a frame and the IMU up to it, simulation
-//! excluded) over that minute, and what the
-//! filter holds ([`vicalib_filter::msckf::BufferSizes`]: estimates are moved out every chunk and
-//! only counted). The JSON has the record of minutes 1, 10 and 60 (those reached) and of every
-//! minute.
-//!
-//! `--estimator smoother` is refused: `Smoother` borrows a whole in-memory `Dataset` (its IMU slice
-//! and frames) for its lifetime, so it cannot be streamed without changing its API.
+//! excluded; the smoother's steps are the frames that gave an estimate) over that minute, and what
+//! the estimator holds ([`vicalib_filter::msckf::BufferSizes`],
+//! [`vicalib_smoother::StreamSizes`]: estimates are moved out every chunk and only counted). The
+//! JSON has the record of minutes 1, 10 and 60 (those reached) and of every minute.
 
 use serde::Serialize;
 use std::time::Instant;
 use vicalib_filter::msckf::BufferSizes;
 use vicalib_filter::{Msckf, MsckfConfig, Start};
-use vicalib_shared::dataset::Dataset;
+use vicalib_shared::dataset::{Dataset, Frame};
+use vicalib_shared::estimate::EstimateSample;
 use vicalib_shared::geometry::rotation_error;
+use vicalib_shared::imu::ImuSample;
 use vicalib_shared::sim::{simulate_along, ImuBias, SimConfig};
 use vicalib_shared::trajectory::{build_motion, Kinematics, Trajectory};
+use vicalib_smoother::{SmootherConfig, SmootherStream, StreamSizes};
 
 /// Seconds of data generated and fed at a time.
 const CHUNK: f64 = 60.0;
@@ -62,7 +62,77 @@ struct Minute {
     /// the load of the machine.
     mean_step_cpu_ms: f64,
     frames: usize,
-    buffers: BufferSizes,
+    buffers: Buffers,
+}
+
+/// What the estimator holds.
+#[derive(Clone, Copy, Serialize)]
+#[serde(untagged)]
+enum Buffers {
+    Msckf(BufferSizes),
+    Smoother(StreamSizes),
+}
+
+/// The estimator being fed.
+enum Estimator {
+    Msckf(Box<Msckf>),
+    Smoother(Box<SmootherStream>),
+}
+
+impl Estimator {
+    /// The estimator `name` for the data that starts with `data`, from its first true state.
+    fn new(name: &str, data: &Dataset) -> Result<Self, String> {
+        let g = data.groundtruth[0];
+        Ok(if name == "msckf" {
+            let start = Start::Known {
+                t: g.t,
+                imu: g.state,
+            };
+            let filter = Msckf::new(&MsckfConfig::default(), &data.sensor, start);
+            Self::Msckf(Box::new(filter.map_err(|e| e.to_string())?))
+        } else {
+            let config = &SmootherConfig::default();
+            let stream = SmootherStream::new(&data.sensor, config, Some(g));
+            Self::Smoother(Box::new(stream.map_err(|e| e.to_string())?))
+        })
+    }
+
+    fn feed_imu(&mut self, sample: ImuSample) -> Result<(), String> {
+        match self {
+            Self::Msckf(f) => f.feed_imu(sample).map_err(|e| e.to_string()),
+            Self::Smoother(s) => s.feed_imu(sample).map_err(|e| e.to_string()),
+        }
+    }
+
+    fn feed_frame(&mut self, frame: Frame) -> Result<(), String> {
+        match self {
+            Self::Msckf(f) => f.feed_frame(frame).map_err(|e| e.to_string()),
+            Self::Smoother(s) => s.feed_frame(frame).map_err(|e| e.to_string()),
+        }
+    }
+
+    fn take_estimates(&mut self) -> Vec<EstimateSample> {
+        match self {
+            Self::Msckf(f) => f.take_estimates(),
+            Self::Smoother(s) => s.take_estimates(),
+        }
+    }
+
+    /// Camera steps so far: the filter's frames; the smoother's are counted by the caller
+    /// (estimates taken).
+    fn frames(&self) -> Option<usize> {
+        match self {
+            Self::Msckf(f) => Some(f.stats().frames),
+            Self::Smoother(_) => None,
+        }
+    }
+
+    fn buffers(&self) -> Buffers {
+        match self {
+            Self::Msckf(f) => Buffers::Msckf(f.buffer_sizes()),
+            Self::Smoother(s) => Buffers::Smoother(s.sizes()),
+        }
+    }
 }
 
 #[derive(Serialize)]
@@ -108,6 +178,7 @@ fn memory() -> (u64, u64) {
 }
 
 struct Args {
+    estimator: &'static str,
     minutes: usize,
     out: String,
 }
@@ -134,17 +205,20 @@ fn parse_args() -> Result<Args, String> {
             _ => return Err(format!("unknown option {flag}")),
         }
     }
-    match estimator.as_deref() {
-        Some("msckf") => {}
-        Some("smoother") => {
-            return Err("the smoother cannot be streamed: Smoother borrows a whole Dataset (see the module docs)".into())
+    let estimator = match estimator.as_deref() {
+        Some("msckf") => "msckf",
+        Some("smoother") => "smoother",
+        other => {
+            return Err(format!(
+                "--estimator: expected msckf or smoother, found {other:?}"
+            ))
         }
-        other => return Err(format!("--estimator: expected msckf or smoother, found {other:?}")),
-    }
+    };
     let minutes = minutes.ok_or("--minutes is required")?;
     Ok(Args {
+        estimator,
         minutes,
-        out: out.unwrap_or_else(|| "long_run_msckf.json".into()),
+        out: out.unwrap_or_else(|| format!("long_run_{estimator}.json")),
     })
 }
 
@@ -176,29 +250,19 @@ fn run(args: &Args) -> Result<Report, String> {
     let total = CHUNK * args.minutes as f64;
     let trajectory = build_motion(defaults.motion, &defaults.motion_parameters, total)
         .map_err(|e| e.to_string())?;
-    let mut filter: Option<Msckf> = None;
+    let mut estimator: Option<Estimator> = None;
     let (mut last_imu, mut last_frame) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
     let mut bias = defaults.initial_bias;
     let (mut every_minute, mut estimates) = (Vec::new(), 0usize);
     let mut last_estimate = None;
     for k in 0..args.minutes {
         let data = chunk(k, &trajectory, bias);
-        let filter = match &mut filter {
+        let filter = match &mut estimator {
             Some(f) => f,
-            None => {
-                let g = &data.groundtruth[0];
-                let start = Start::Known {
-                    t: g.t,
-                    imu: g.state,
-                };
-                filter.insert(
-                    Msckf::new(&MsckfConfig::default(), &data.sensor, start)
-                        .map_err(|e| e.to_string())?,
-                )
-            }
+            None => estimator.insert(Estimator::new(args.estimator, &data)?),
         };
         let mut busy = std::time::Duration::ZERO;
-        let frames_before = filter.stats().frames;
+        let frames_before = filter.frames();
         let cpu_before = cpu_ns();
         let (imu_from, frame_from) = (last_imu, last_frame);
         let mut frames = data
@@ -210,19 +274,15 @@ fn run(args: &Args) -> Result<Report, String> {
             let step = Instant::now();
             while let Some(frame) = frames.next_if(|f| f.stamp <= sample.t + 1.0) {
                 last_frame = frame.stamp;
-                filter
-                    .feed_frame(frame.clone())
-                    .map_err(|e| e.to_string())?;
+                filter.feed_frame(frame.clone())?;
             }
-            filter.feed_imu(*sample).map_err(|e| e.to_string())?;
+            filter.feed_imu(*sample)?;
             busy += step.elapsed();
             last_imu = sample.t;
         }
         for frame in frames {
             last_frame = frame.stamp;
-            filter
-                .feed_frame(frame.clone())
-                .map_err(|e| e.to_string())?;
+            filter.feed_frame(frame.clone())?;
         }
         let cpu = cpu_ns().saturating_sub(cpu_before);
         if let Some(last) = data.groundtruth.last() {
@@ -234,7 +294,10 @@ fn run(args: &Args) -> Result<Report, String> {
         let taken = filter.take_estimates();
         estimates += taken.len();
         last_estimate = taken.last().copied().or(last_estimate);
-        let frames = filter.stats().frames - frames_before;
+        let frames = match (filter.frames(), frames_before) {
+            (Some(now), Some(before)) => now - before,
+            _ => taken.len(),
+        };
         let (vm_rss_kb, vm_hwm_kb) = memory();
         let minute = Minute {
             minute: k + 1,
@@ -243,7 +306,7 @@ fn run(args: &Args) -> Result<Report, String> {
             mean_step_ms: 1e3 * busy.as_secs_f64() / frames.max(1) as f64,
             mean_step_cpu_ms: 1e-6 * cpu as f64 / frames.max(1) as f64,
             frames,
-            buffers: filter.buffer_sizes(),
+            buffers: filter.buffers(),
         };
         eprintln!(
             "minute {}: RSS {} kB, HWM {} kB, {:.3} ms a step ({:.3} ms CPU), {} frames",
@@ -270,7 +333,7 @@ fn run(args: &Args) -> Result<Report, String> {
         .cloned()
         .collect();
     Ok(Report {
-        estimator: "msckf",
+        estimator: args.estimator,
         minutes: args.minutes,
         imu_rate_hz: defaults.imu.rate_hz,
         camera_rate_hz: defaults.camera.rate_hz,
