@@ -10,8 +10,8 @@ use nalgebra::{Matrix3, Matrix3x6, SMatrix, Vector3, Vector6};
 use vicalib_shared::dataset::{GlobalPoseConfig, SensorConfig};
 use vicalib_shared::imu::{propagate, ImuError, ImuNoise, ImuSample};
 use vicalib_shared::sensors::{
-    global_pose_residual, inverse_depth_measurement, pose_rows, ImuPose, MeasurementKind,
-    PinholeRadtan, PoseAtMeasurement,
+    global_pose_residual, inverse_depth_measurement, inverse_depth_prediction, pose_rows, ImuPose,
+    MeasurementKind, PinholeRadtan, PoseAtMeasurement,
 };
 use vicalib_shared::state::Calibration;
 
@@ -82,32 +82,63 @@ fn side_by_side(a: &Matrix3<f64>, b: &Matrix3<f64>) -> Matrix3x6<f64> {
     m
 }
 
-/// The observation `z` of the inverse-depth feature `params` anchored at `anchor`, from `pose`
-/// (both at their measurement times): the shared [`inverse_depth_measurement`], whitened and
-/// robustified. `None` when the model rejects the point (behind a camera, `rho <= 0`).
-pub(crate) fn observation(
+/// One sighting of an inverse-depth feature: `params` anchored at `anchor`, seen from `pose` (both
+/// at their measurement times) as `z`.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Seen<'a> {
+    pub calibration: &'a Calibration,
+    pub pose: &'a PoseAtMeasurement,
+    pub anchor: &'a PoseAtMeasurement,
+    pub params: &'a Vector3<f64>,
+    pub z: &'a Vector3<f64>,
+}
+
+/// A shared inverse-depth model, with Jacobians ([`inverse_depth_measurement`]) or without
+/// ([`inverse_depth_prediction`]), for this sensor at the sighting.
+fn evaluate<T>(
+    shared: impl Fn(
+        MeasurementKind,
+        &PinholeRadtan,
+        &PoseAtMeasurement,
+        &Calibration,
+        &ImuPose,
+        &Vector3<f64>,
+    ) -> Option<T>,
     model: &FeatureModel,
-    calibration: &Calibration,
-    pose: &PoseAtMeasurement,
-    anchor: &PoseAtMeasurement,
-    params: &Vector3<f64>,
-    z: &Vector3<f64>,
-) -> Option<ObservationLinearization> {
-    let anchor_pose = ImuPose {
-        r_ig: anchor.r_ig,
-        p_gi: anchor.p_gi,
+    seen: &Seen,
+) -> Option<T> {
+    let anchor = ImuPose {
+        r_ig: seen.anchor.r_ig,
+        p_gi: seen.anchor.p_gi,
     };
-    let m = inverse_depth_measurement(
+    shared(
         model.kind,
         &model.camera,
-        pose,
-        calibration,
-        &anchor_pose,
-        params,
-    )?;
+        seen.pose,
+        seen.calibration,
+        &anchor,
+        seen.params,
+    )
+}
+
+/// The whitening `W` of a prediction, the whitened residual `W (z_hat - z)`, and its robust cost and
+/// weight ([`robust`]).
+fn whitened(
+    model: &FeatureModel,
+    predicted: &Vector3<f64>,
+    z: &Vector3<f64>,
+) -> (Matrix3<f64>, Vector3<f64>, f64, f64) {
     let w = Matrix3::from_diagonal(&model.whitening);
-    let r = w * (m.observation.z - z);
+    let r = w * (predicted - z);
     let (cost, scale) = robust(r.norm_squared(), model.huber);
+    (w, r, cost, scale)
+}
+
+/// The observation of a sighting: the shared [`inverse_depth_measurement`], whitened and
+/// robustified. `None` when the model rejects the point (behind a camera, `rho <= 0`).
+pub(crate) fn observation(model: &FeatureModel, seen: &Seen) -> Option<ObservationLinearization> {
+    let m = evaluate(inverse_depth_measurement, model, seen)?;
+    let (w, r, cost, scale) = whitened(model, &m.observation.z, seen.z);
     let w = w * scale;
     let j = &m.jacobians;
     Some(ObservationLinearization {
@@ -118,6 +149,13 @@ pub(crate) fn observation(
         extrinsic: w * side_by_side(&j.theta_c, &j.p_ci),
         feature: w * m.inverse_depth,
     })
+}
+
+/// The cost of [`observation`] without its Jacobians (the shared [`inverse_depth_prediction`]):
+/// the same number, for a trial step's cost.
+pub(crate) fn observation_cost(model: &FeatureModel, seen: &Seen) -> Option<f64> {
+    let predicted = evaluate(inverse_depth_prediction, model, seen)?;
+    Some(whitened(model, &predicted, seen.z).2)
 }
 
 /// A global pose measurement against the keyframe before it, whose state is propagated to the

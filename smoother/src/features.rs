@@ -16,7 +16,7 @@
 //! A feature that fails stays out and is tested again with its next sighting, so a gross outlier
 //! track never joins (its cost grows with every sighting).
 
-use crate::factors::{observation, FeatureModel};
+use crate::factors::{observation, FeatureModel, Seen};
 use crate::normal_equations::{depth_is_known, Context};
 use crate::window::{Feature, Sighting, Window};
 use nalgebra::{Matrix3, Vector2, Vector3};
@@ -138,7 +138,14 @@ pub(crate) fn activate(
             let mut out = (0.0, Matrix3::zeros(), Vector3::zeros(), 0usize);
             for s in &f.sightings {
                 let lin = pose_of(s.keyframe).and_then(|pose| {
-                    observation(&context.features, &calibration, pose, anchor, params, &s.z)
+                    let seen = Seen {
+                        calibration: &calibration,
+                        pose,
+                        anchor,
+                        params,
+                        z: &s.z,
+                    };
+                    observation(&context.features, &seen)
                 });
                 if let Some(lin) = lin {
                     out.0 += lin.cost;
@@ -173,8 +180,14 @@ pub(crate) fn activate(
                 .sightings
                 .iter()
                 .filter_map(|s| {
-                    let pose = pose_of(s.keyframe)?;
-                    observation(&plain, &calibration, pose, anchor, &params, &s.z)
+                    let seen = Seen {
+                        calibration: &calibration,
+                        pose: pose_of(s.keyframe)?,
+                        anchor,
+                        params: &params,
+                        z: &s.z,
+                    };
+                    observation(&plain, &seen)
                 })
                 .map(|lin| lin.residual.norm_squared())
                 .sum();

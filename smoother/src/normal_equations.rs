@@ -11,8 +11,10 @@
 //!
 //! IMU factors, global poses and the prior act on the states directly.
 
-use crate::factors::{global_pose, observation, FeatureModel, ObservationLinearization};
-use crate::prior::Prior;
+use crate::factors::{
+    global_pose, observation, observation_cost, FeatureModel, ObservationLinearization, Seen,
+};
+use crate::prior::PriorTerms;
 use crate::window::{Feature, GlobalPoseLink, Window, KEYFRAME_DIM, TD};
 use crate::SmootherError;
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix3x6, Matrix6, SMatrix, Vector3, Vector6};
@@ -224,6 +226,13 @@ impl<'c, 'w> Builder<'c, 'w> {
 
     fn run(&mut self, scope: Scope, features: FeatureSet) -> Result<(), SmootherError> {
         let window = self.window;
+        // The prior's Hessian goes first, into the zeroed matrix ([`Prior::add_hessian_to_zeros`]);
+        // its cost and gradient last, in the order of the other terms.
+        let prior = (scope != (Scope::Window { prior: false }))
+            .then(|| window.prior.evaluate(window, self.jacobians));
+        if let (Some(terms), true) = (&prior, self.jacobians) {
+            window.prior.add_hessian_to_zeros(terms, &mut self.h);
+        }
         let oldest = window.keyframes.first().map(|k| k.id);
         let in_scope = |f: &Feature| match scope {
             Scope::Window { .. } => true,
@@ -263,8 +272,8 @@ impl<'c, 'w> Builder<'c, 'w> {
                 self.global_pose(link, &config)?;
             }
         }
-        if scope != (Scope::Window { prior: false }) {
-            self.prior(&window.prior);
+        if let Some(terms) = prior {
+            self.prior(&terms);
         }
         Ok(())
     }
@@ -295,30 +304,16 @@ impl<'c, 'w> Builder<'c, 'w> {
         let Some(a) = window.position(feature.anchor) else {
             return;
         };
+        if !self.jacobians {
+            self.feature_cost(a, feature);
+            return;
+        }
         let mut lins = std::mem::take(&mut self.scratch);
         lins.clear();
         let mut cost = 0.0;
-        for s in &feature.sightings {
-            let Some(m) = window.position(s.keyframe) else {
-                continue;
-            };
-            if let Some(lin) = observation(
-                &self.context.features,
-                &window.calibration,
-                &self.shifted[m].pose,
-                &self.shifted[a].pose,
-                &feature.params,
-                &s.z,
-            ) {
-                cost += lin.cost;
-                lins.push((m, a, lin));
-            }
-        }
-        if !self.jacobians {
-            self.cost += cost;
-            self.valid += lins.len();
-            self.scratch = lins;
-            return;
+        for (m, lin) in self.sightings(a, feature, observation) {
+            cost += lin.cost;
+            lins.push((m, a, lin));
         }
         let mut h_ff = Matrix3::zeros();
         let mut b_f = Vector3::zeros();
@@ -336,6 +331,41 @@ impl<'c, 'w> Builder<'c, 'w> {
             self.eliminate(key, l, b_f, &lins);
         }
         self.scratch = lins;
+    }
+
+    /// Costs of one feature's observations (anchor slot `a`), by the prediction-only model: the
+    /// numbers of [`Self::feature`]'s, without Jacobians.
+    fn feature_cost(&mut self, a: usize, feature: &Feature) {
+        // Summed per feature first, as in `feature`, for the same round-off.
+        let (mut total, mut valid) = (0.0, 0);
+        for (_, cost) in self.sightings(a, feature, observation_cost) {
+            total += cost;
+            valid += 1;
+        }
+        self.cost += total;
+        self.valid += valid;
+    }
+
+    /// `factor` ([`observation`] or [`observation_cost`]) of each sighting of `feature` (anchor slot
+    /// `a`) in the window that it can predict, with the sighting's slot.
+    fn sightings<'s, T: 's>(
+        &'s self,
+        a: usize,
+        feature: &'s Feature,
+        factor: impl Fn(&FeatureModel, &Seen) -> Option<T> + 's,
+    ) -> impl Iterator<Item = (usize, T)> + 's {
+        let window = self.window;
+        feature.sightings.iter().filter_map(move |s| {
+            let m = window.position(s.keyframe)?;
+            let seen = Seen {
+                calibration: &window.calibration,
+                pose: &self.shifted[m].pose,
+                anchor: &self.shifted[a].pose,
+                params: &feature.params,
+                z: &s.z,
+            };
+            factor(&self.context.features, &seen).map(|t| (m, t))
+        })
     }
 
     /// Adds the feature's direct pose-space terms and subtracts its Schur complement.
@@ -500,8 +530,8 @@ impl<'c, 'w> Builder<'c, 'w> {
         Ok(())
     }
 
-    fn prior(&mut self, prior: &Prior) {
-        let terms = prior.evaluate(self.window, self.jacobians);
+    /// The prior's cost and gradient (its Hessian went in first).
+    fn prior(&mut self, terms: &PriorTerms) {
         self.cost += terms.cost;
         if !self.jacobians {
             return;
@@ -509,10 +539,6 @@ impl<'c, 'w> Builder<'c, 'w> {
         for &(wi, pi, di) in &terms.offsets {
             let mut b = self.b.rows_mut(wi, di);
             b += terms.gradient.rows(pi, di);
-            for &(wj, pj, dj) in &terms.offsets {
-                let mut h = self.h.view_mut((wi, wj), (di, dj));
-                h += terms.hessian.view((pi, pj), (di, dj));
-            }
         }
     }
 }

@@ -114,8 +114,10 @@ pub(crate) struct PriorTerms {
     /// Per block: its offset in the window and in the prior.
     pub offsets: Vec<(usize, usize, usize)>,
     pub cost: f64,
-    /// `D^T H D` and `D^T (H delta_0 + g)` in prior order.
-    pub hessian: DMatrix<f64>,
+    /// Per block: its offset in the prior and the rotation block `Jr^-1(delta_theta)` of `D`
+    /// (empty without Jacobians).
+    rotations: Vec<(usize, Mat3)>,
+    /// `D^T (H delta_0 + g)` in prior order.
     pub gradient: DVector<f64>,
 }
 
@@ -177,21 +179,37 @@ impl Prior {
         }
         let h_delta = &self.h * &delta;
         let cost = self.c + delta.dot(&self.g) + 0.5 * delta.dot(&h_delta);
-        let (mut hessian, mut gradient) = (DMatrix::zeros(0, 0), DVector::zeros(0));
+        let mut gradient = DVector::zeros(0);
         if jacobians {
-            hessian = self.h.clone();
             gradient = h_delta + &self.g;
             for (o, r) in &rotations {
-                congruence_3x3(&mut hessian, *o, r);
                 let rows = r.transpose() * gradient.fixed_rows::<3>(*o);
                 gradient.fixed_rows_mut::<3>(*o).copy_from(&rows);
             }
+        } else {
+            rotations.clear();
         }
         PriorTerms {
             offsets,
             cost,
-            hessian,
+            rotations,
             gradient,
+        }
+    }
+
+    /// Writes `D^T H D` (the rotations of `terms`) into `h` at the blocks' window offsets, without a
+    /// copy of `H`: its blocks are added, then [`congruence_3x3`] sweeps the window's rows and
+    /// columns of each rotation. So `h` must be zero on the prior's rows and columns (the other
+    /// terms are added after this one), which makes the sweep act on `H` alone.
+    pub(crate) fn add_hessian_to_zeros(&self, terms: &PriorTerms, h: &mut DMatrix<f64>) {
+        for &(wi, pi, di) in &terms.offsets {
+            for &(wj, pj, dj) in &terms.offsets {
+                let mut target = h.view_mut((wi, wj), (di, dj));
+                target += self.h.view((pi, pj), (di, dj));
+            }
+        }
+        for (&(w, ..), (_, r)) in terms.offsets.iter().zip(&terms.rotations) {
+            congruence_3x3(h, w, r);
         }
     }
 

@@ -137,15 +137,23 @@ impl PinholeRadtan {
     /// `None` when `Z <= MIN_DEPTH` (behind or too close to the camera). The pixel may lie outside the
     /// image: check with [`Self::contains`].
     pub fn project(&self, p_c: &Vec3) -> Option<(Vector2<f64>, Matrix2x3<f64>)> {
+        let m = normalized(p_c)?;
         let z = p_c.z;
-        if z.is_nan() || z <= MIN_DEPTH {
-            return None;
-        }
-        let m = Vector2::new(p_c.x / z, p_c.y / z);
         let dm_dp = Matrix2x3::new(1.0 / z, 0.0, -m.x / z, 0.0, 1.0 / z, -m.y / z);
         let focal = Matrix2::from_diagonal(&Vector2::new(self.fx(), self.fy()));
         let jacobian = focal * self.distort_jacobian(&m) * dm_dp;
-        Some((self.pixel_of_distorted(&self.distort(&m)), jacobian))
+        Some((self.pixel_of_normalized(&m), jacobian))
+    }
+
+    /// The pixel of [`Self::project`] without its Jacobian (the same arithmetic, for a cost-only
+    /// evaluation). `None` when `Z <= MIN_DEPTH`.
+    pub fn pixel(&self, p_c: &Vec3) -> Option<Vector2<f64>> {
+        normalized(p_c).map(|m| self.pixel_of_normalized(&m))
+    }
+
+    /// Pixel of undistorted normalized coordinates `m`: distortion, then the intrinsics.
+    fn pixel_of_normalized(&self, m: &Vector2<f64>) -> Vector2<f64> {
+        self.pixel_of_distorted(&self.distort(m))
     }
 
     /// Normalized (undistorted) coordinates of a pixel: solves `distort(m) = m_d`, with
@@ -186,6 +194,15 @@ impl PinholeRadtan {
     fn pixel_of_distorted(&self, m_d: &Vector2<f64>) -> Vector2<f64> {
         Vector2::new(self.fx() * m_d.x + self.cx(), self.fy() * m_d.y + self.cy())
     }
+}
+
+/// Normalized coordinates `m = [X/Z, Y/Z]` of `p_C`; `None` when `Z <= MIN_DEPTH` (or NaN).
+fn normalized(p_c: &Vec3) -> Option<Vector2<f64>> {
+    let z = p_c.z;
+    if z.is_nan() || z <= MIN_DEPTH {
+        return None;
+    }
+    Some(Vector2::new(p_c.x / z, p_c.y / z))
 }
 
 #[cfg(test)]

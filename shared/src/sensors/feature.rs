@@ -25,7 +25,7 @@
 
 use crate::geometry::{skew, Mat3, Rot3, Vec3};
 use crate::sensors::camera::PinholeRadtan;
-use crate::sensors::observation::{observe, MeasurementKind, Observation};
+use crate::sensors::observation::{observe, predict, MeasurementKind, Observation};
 use crate::state::{Calibration, ImuState};
 use crate::trajectory::Kinematics;
 
@@ -120,10 +120,9 @@ pub fn feature_in_sensor(
 ) -> SensorPoint {
     let r_ci = calibration.r_ci.matrix();
     let r_cg = r_ci * pose.r_ig.matrix();
-    let p_if = pose.r_ig * (p_gf - pose.p_gi);
-    let rotated = r_ci * p_if;
+    let (p_if, rotated, p_cf) = in_sensor_frame(pose, calibration, p_gf);
     SensorPoint {
-        p_cf: rotated + calibration.p_ci,
+        p_cf,
         jacobians: FeatureJacobians {
             theta: r_ci * skew(&p_if),
             p_gi: -r_cg,
@@ -133,6 +132,18 @@ pub fn feature_in_sensor(
             p_gf: r_cg,
         },
     }
+}
+
+/// `p_If = R_IG (p_Gf - p_GI)`, `R_CI p_If` and `p_Cf = R_CI p_If + p_CI`: the one formula behind
+/// [`feature_in_sensor`] (which builds the Jacobians from the first two) and [`feature_prediction`].
+fn in_sensor_frame(
+    pose: &PoseAtMeasurement,
+    calibration: &Calibration,
+    p_gf: &Vec3,
+) -> (Vec3, Vec3, Vec3) {
+    let p_if = pose.r_ig * (p_gf - pose.p_gi);
+    let rotated = calibration.r_ci.matrix() * p_if;
+    (p_if, rotated, rotated + calibration.p_ci)
 }
 
 /// A predicted feature measurement with the Jacobians of `z` (`H_proj * J` for each block).
@@ -159,6 +170,19 @@ pub fn feature_measurement(
         observation,
         jacobians: point.jacobians.premultiplied(&observation.jacobian),
     })
+}
+
+/// The `z` of [`feature_measurement`] without Jacobians (the same arithmetic, for a cost-only
+/// evaluation such as a trial step's). `None` when [`predict`] rejects the point.
+pub fn feature_prediction(
+    kind: MeasurementKind,
+    camera: &PinholeRadtan,
+    pose: &PoseAtMeasurement,
+    calibration: &Calibration,
+    p_gf: &Vec3,
+) -> Option<Vec3> {
+    let (_, _, p_cf) = in_sensor_frame(pose, calibration, p_gf);
+    predict(kind, camera, &p_cf)
 }
 
 #[cfg(test)]

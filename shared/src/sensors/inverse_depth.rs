@@ -13,7 +13,9 @@
 
 use crate::geometry::{skew, Mat3, Rot3, Vec3};
 use crate::sensors::camera::{PinholeRadtan, MIN_DEPTH};
-use crate::sensors::feature::{feature_measurement, FeatureJacobians, PoseAtMeasurement};
+use crate::sensors::feature::{
+    feature_measurement, feature_prediction, FeatureJacobians, PoseAtMeasurement,
+};
 use crate::sensors::observation::{MeasurementKind, Observation};
 use crate::sensors::pose::ImuPose;
 use crate::state::Calibration;
@@ -59,13 +61,20 @@ pub struct AnchoredPoint {
     pub p_ci: Mat3,
 }
 
-/// The global point of the inverse-depth feature `[alpha, beta, rho]` anchored at `anchor`, with the
-/// Jacobians of [`AnchoredPoint`]. `None` unless `rho > 0` (the feature must be in front of the anchor).
-pub fn global_from_inverse_depth(
-    anchor: &ImuPose,
-    calibration: &Calibration,
-    feature: &Vec3,
-) -> Option<AnchoredPoint> {
+/// The intermediates of `p_Gf = p_GI_A + R_GI_A R_CI^T (p_Af - p_CI)`: the one formula behind
+/// [`global_from_inverse_depth`] and [`inverse_depth_prediction`].
+struct Anchoring {
+    r_gi: Rot3,
+    r_ic: Rot3,
+    /// `R_GI_A R_CI^T`.
+    r_gc: Mat3,
+    /// `p_Af - p_CI`.
+    from_ci: Vec3,
+    p_gf: Vec3,
+}
+
+/// [`Anchoring`] of `[alpha, beta, rho]`; `None` unless `rho > 0`.
+fn anchoring(anchor: &ImuPose, calibration: &Calibration, feature: &Vec3) -> Option<Anchoring> {
     let (alpha, beta, rho) = (feature.x, feature.y, feature.z);
     if rho.is_nan() || rho <= 0.0 {
         return None;
@@ -75,6 +84,30 @@ pub fn global_from_inverse_depth(
     let r_ic = calibration.r_ci.inverse();
     let r_gc = r_gi.matrix() * r_ic.matrix();
     let from_ci = p_af - calibration.p_ci;
+    Some(Anchoring {
+        r_gi,
+        r_ic,
+        r_gc,
+        from_ci,
+        p_gf: anchor.p_gi + r_gc * from_ci,
+    })
+}
+
+/// The global point of the inverse-depth feature `[alpha, beta, rho]` anchored at `anchor`, with the
+/// Jacobians of [`AnchoredPoint`]. `None` unless `rho > 0` (the feature must be in front of the anchor).
+pub fn global_from_inverse_depth(
+    anchor: &ImuPose,
+    calibration: &Calibration,
+    feature: &Vec3,
+) -> Option<AnchoredPoint> {
+    let (alpha, beta, rho) = (feature.x, feature.y, feature.z);
+    let Anchoring {
+        r_gi,
+        r_ic,
+        r_gc,
+        from_ci,
+        p_gf,
+    } = anchoring(anchor, calibration, feature)?;
     let rho2 = rho * rho;
     #[rustfmt::skip]
     let dp_af = Mat3::new(
@@ -83,7 +116,7 @@ pub fn global_from_inverse_depth(
         0.0,       0.0,       -1.0 / rho2,
     );
     Some(AnchoredPoint {
-        p_gf: anchor.p_gi + r_gc * from_ci,
+        p_gf,
         inverse_depth: r_gc * dp_af,
         anchor_theta: -(r_gi.matrix() * skew(&(r_ic * from_ci))),
         anchor_p_gi: Mat3::identity(),
@@ -138,6 +171,20 @@ pub fn inverse_depth_measurement(
         anchor_p_gi: dz_dp_gf * point.anchor_p_gi,
         inverse_depth: dz_dp_gf * point.inverse_depth,
     })
+}
+
+/// The `z` of [`inverse_depth_measurement`] without Jacobians (the same arithmetic, for a cost-only
+/// evaluation). `None` when `rho <= 0` or the feature is not observed from `pose`.
+pub fn inverse_depth_prediction(
+    kind: MeasurementKind,
+    camera: &PinholeRadtan,
+    pose: &PoseAtMeasurement,
+    calibration: &Calibration,
+    anchor: &ImuPose,
+    feature: &Vec3,
+) -> Option<Vec3> {
+    let p_gf = anchoring(anchor, calibration, feature)?.p_gf;
+    feature_prediction(kind, camera, pose, calibration, &p_gf)
 }
 
 #[cfg(test)]
@@ -202,6 +249,27 @@ mod tests {
             let (r_cg, p_gc) = anchor_camera(&a.anchor, c);
             let p_af = r_cg * (point.p_gf - p_gc);
             prop_assert!((p_af * a.feature.z - Vec3::new(a.feature.x, a.feature.y, 1.0)).norm() < 1e-9);
+        }
+
+        /// The cost-only prediction is the Jacobian version's `z`, bit for bit, for every kind; both
+        /// reject a non-positive inverse depth and a point behind the measuring camera.
+        #[test]
+        fn prediction_is_the_measurement_without_jacobians(a in anchored(), flip in any::<bool>()) {
+            let camera = euroc_cam0();
+            let Anchored { scene: Scene { pose, calibration, .. }, anchor, feature } = a;
+            // Turned by pi about the camera's x axis (`R_IG' = R_CI^T Rx(pi) R_CI R_IG`), the camera sees the
+            // point at depth `-z + 2 p_CI.z < 0` (`z >= 1`, `|p_CI.z| <= 0.2`).
+            let turn = calibration.r_ci.inverse() * Rot3::from_axis_angle(&Vec3::x_axis(), std::f64::consts::PI) * calibration.r_ci;
+            let pose = if flip { PoseAtMeasurement { r_ig: turn * pose.r_ig, ..pose } } else { pose };
+            for kind in KINDS {
+                for f in [feature, Vec3::new(feature.x, feature.y, -feature.z)] {
+                    let full = inverse_depth_measurement(kind, &camera, &pose, &calibration, &anchor, &f);
+                    let z = inverse_depth_prediction(kind, &camera, &pose, &calibration, &anchor, &f);
+                    prop_assert_eq!(full.map(|m| m.observation.z), z, "{:?}", kind);
+                    let behind = flip && kind.measures_bearing();
+                    prop_assert_eq!(z.is_none(), f.z < 0.0 || behind, "{:?}", kind);
+                }
+            }
         }
 
         #[test]

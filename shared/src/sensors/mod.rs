@@ -14,14 +14,14 @@ mod test_support;
 
 pub use camera::{PinholeRadtan, UndistortError};
 pub use feature::{
-    feature_in_sensor, feature_measurement, FeatureJacobians, FeatureMeasurement,
-    PoseAtMeasurement, SensorPoint,
+    feature_in_sensor, feature_measurement, feature_prediction, FeatureJacobians,
+    FeatureMeasurement, PoseAtMeasurement, SensorPoint,
 };
 pub use global_pose::{global_pose_residual, GlobalPoseResidual};
 pub use inverse_depth::{
     anchor_camera, global_from_inverse_depth, inverse_depth_from_global, inverse_depth_measurement,
-    AnchoredPoint, InverseDepthMeasurement,
+    inverse_depth_prediction, AnchoredPoint, InverseDepthMeasurement,
 };
-pub use observation::{observe, MeasurementKind, Observation};
+pub use observation::{observe, predict, MeasurementKind, Observation};
 pub use pose::{pose_rows, ImuPose};
 pub use time_shift::{shifted_pose, ShiftedPose};

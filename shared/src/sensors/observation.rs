@@ -82,23 +82,43 @@ impl Observation {
 /// [`MIN_DEPTH`]), or when the range is measured and the point is within [`MIN_DEPTH`] of the
 /// sensor (where the range is not differentiable).
 pub fn observe(kind: MeasurementKind, camera: &PinholeRadtan, p_cf: &Vec3) -> Option<Observation> {
-    let mut z = Vector3::zeros();
     let mut jacobian = Matrix3::zeros();
+    let (mut range, mut pixel) = (0.0, Vector2::zeros());
     if kind.measures_range() {
-        let range = p_cf.norm();
-        if range.is_nan() || range <= MIN_DEPTH {
-            return None;
-        }
-        z[0] = range;
+        range = range_of(p_cf)?;
         jacobian.set_row(0, &(p_cf.transpose() / range));
     }
     if kind.measures_bearing() {
-        let (pixel, h) = camera.project(p_cf)?;
-        let row = kind.pixel_row();
-        z.fixed_rows_mut::<2>(row).copy_from(&pixel);
-        jacobian.fixed_rows_mut::<2>(row).copy_from(&h);
+        let (p, h) = camera.project(p_cf)?;
+        pixel = p;
+        jacobian.fixed_rows_mut::<2>(kind.pixel_row()).copy_from(&h);
     }
-    Some(Observation { kind, z, jacobian })
+    Some(Observation {
+        kind,
+        z: kind.stack(range, &pixel),
+        jacobian,
+    })
+}
+
+/// The `z` of [`observe`] without its Jacobian (the same arithmetic, for a cost-only evaluation).
+pub fn predict(kind: MeasurementKind, camera: &PinholeRadtan, p_cf: &Vec3) -> Option<Vector3<f64>> {
+    let range = if kind.measures_range() {
+        range_of(p_cf)?
+    } else {
+        0.0
+    };
+    let pixel = if kind.measures_bearing() {
+        camera.pixel(p_cf)?
+    } else {
+        Vector2::zeros()
+    };
+    Some(kind.stack(range, &pixel))
+}
+
+/// `||p_Cf||`; `None` within [`MIN_DEPTH`] of the sensor (or NaN).
+fn range_of(p_cf: &Vec3) -> Option<f64> {
+    let range = p_cf.norm();
+    (!(range.is_nan() || range <= MIN_DEPTH)).then_some(range)
 }
 
 #[cfg(test)]
