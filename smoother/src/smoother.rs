@@ -349,10 +349,10 @@ impl<'a> Smoother<'a> {
         }
         self.solve()?;
         self.check_finite()?;
-        let sample = self.estimate()?;
-        self.last_joint_covariance = self.joint_covariance()?;
+        let estimate = self.estimate_and_joint()?;
+        self.last_joint_covariance = estimate.as_ref().map(|(_, joint)| *joint);
         self.marginalize_if_full()?;
-        Ok(sample)
+        Ok(estimate.map(|(sample, _)| sample))
     }
 
     /// The current calibration estimate (`None` before the first keyframe).
@@ -399,37 +399,49 @@ impl<'a> Smoother<'a> {
     /// The newest keyframe with its pose and calibration covariance ([`Smoother::newest_marginal`]).
     /// `None` before a solve.
     pub fn estimate(&self) -> Result<Option<EstimateSample>, SmootherError> {
-        let pose_and_calibration = |k: usize, c: usize| {
-            (k + index::THETA..k + index::THETA + 3)
-                .chain(k + index::P..k + index::P + 3)
-                .chain(c..c + 7)
-                .collect()
-        };
-        let Some((window, newest, block)) = self.newest_marginal(pose_and_calibration)? else {
-            return Ok(None);
-        };
-        Ok(Some(EstimateSample {
-            stamp: newest.stamp,
-            t: newest.t,
-            imu: newest.state,
-            pose_covariance: PoseCovariance::from_fn(|i, j| block[(i, j)]),
-            calibration: window.calibration,
-            calibration_covariance: CalibrationCovariance::from_fn(|i, j| block[(i + 6, j + 6)]),
-        }))
+        Ok(self.estimate_and_joint()?.map(|(sample, _)| sample))
     }
 
     /// The joint covariance of the newest keyframe's IMU state and the calibration (MODEL order),
     /// like [`Smoother::estimate`]. `None` before a solve and after a marginalization
     /// ([`Smoother::last_joint_covariance`] keeps the one of the last step).
     pub fn joint_covariance(&self) -> Result<Option<JointCovariance>, SmootherError> {
+        Ok(self.estimate_and_joint()?.map(|(_, joint)| joint))
+    }
+
+    /// [`Smoother::estimate`] and [`Smoother::joint_covariance`] from one factorization: the
+    /// estimate's pose and calibration blocks are sub-blocks of the joint covariance.
+    fn estimate_and_joint(
+        &self,
+    ) -> Result<Option<(EstimateSample, JointCovariance)>, SmootherError> {
         let imu_and_calibration =
             |k: usize, c: usize| (k..k + KEYFRAME_DIM).chain(c..c + 7).collect();
-        Ok(self
-            .newest_marginal(imu_and_calibration)?
-            .map(|(_, newest, block)| JointCovariance {
-                t: newest.t,
-                covariance: SMatrix::from_fn(|i, j| block[(i, j)]),
-            }))
+        let Some((window, newest, block)) = self.newest_marginal(imu_and_calibration)? else {
+            return Ok(None);
+        };
+        let joint = JointCovariance {
+            t: newest.t,
+            covariance: SMatrix::from_fn(|i, j| block[(i, j)]),
+        };
+        // `[theta, p_GI]` of the keyframe, then the calibration.
+        let pose = |i: usize| {
+            if i < 3 {
+                index::THETA + i
+            } else {
+                index::P + i - 3
+            }
+        };
+        let sample = EstimateSample {
+            stamp: newest.stamp,
+            t: newest.t,
+            imu: newest.state,
+            pose_covariance: PoseCovariance::from_fn(|i, j| block[(pose(i), pose(j))]),
+            calibration: window.calibration,
+            calibration_covariance: CalibrationCovariance::from_fn(|i, j| {
+                block[(KEYFRAME_DIM + i, KEYFRAME_DIM + j)]
+            }),
+        };
+        Ok(Some((sample, joint)))
     }
 
     /// The joint covariance of the run's start: the inverse of the initial prior (first keyframe

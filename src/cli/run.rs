@@ -157,6 +157,9 @@ fn estimate_unless_interrupted(
     dataset: Arc<Dataset>,
 ) -> Result<(RunHistory, Vec<InformationFlag>), String> {
     let estimator = args.estimator;
+    // The estimators' matrices are small (a window of 172 unknowns at the default settings): faer's
+    // threads cost more in wake-ups than they save there (measured on the corridor run).
+    faer::set_global_parallelism(faer::Par::Seq);
     let worker = std::thread::spawn(move || match estimator {
         Estimator::Msckf => run_with_progress_bar(&dataset, &config.msckf),
         Estimator::Smoother => run_smoother_detailed(&dataset, &config.smoother)
