@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::process::Output;
 
 mod support;
-use support::{path, vicalib};
+use support::{path, run_estimator, vicalib};
 
 /// How a case changes a file: the new bytes from the old text.
 type Edit = fn(&str) -> Vec<u8>;
@@ -488,15 +488,7 @@ fn an_imu_gap_is_a_warning_with_its_line_and_the_run_completes() {
         .collect();
     std::fs::write(&imu, kept.join("\n") + "\n").unwrap();
     let out = dir.path().join("out");
-    let output = vicalib(&[
-        "run",
-        "--estimator",
-        "msckf",
-        "--data",
-        path(&data),
-        "--out",
-        path(&out),
-    ]);
+    let output = run_estimator("msckf", &data, &out, None);
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(output.status.success(), "{stderr}");
     assert!(

@@ -5,7 +5,7 @@
 use std::path::Path;
 
 mod support;
-use support::{path, vicalib};
+use support::{assert_success, path, run_estimator, vicalib};
 
 fn simulate_one_axis_rotation(data: &Path) {
     let sim = vicalib(&[
@@ -17,11 +17,7 @@ fn simulate_one_axis_rotation(data: &Path) {
         "--out",
         path(data),
     ]);
-    assert!(
-        sim.status.success(),
-        "{}",
-        String::from_utf8_lossy(&sim.stderr)
-    );
+    assert_success(&sim);
 }
 
 /// The data rows of `degeneracy.csv`, split at commas.
@@ -42,20 +38,8 @@ fn run_flags_the_translation_along_the_axis_of_a_one_axis_rotation() {
     let dir = tempfile::tempdir().unwrap();
     let (data, out) = (dir.path().join("data"), dir.path().join("out"));
     simulate_one_axis_rotation(&data);
-    let run = vicalib(&[
-        "run",
-        "--estimator",
-        "msckf",
-        "--data",
-        path(&data),
-        "--out",
-        path(&out),
-    ]);
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
+    let run = run_estimator("msckf", &data, &out, None);
+    assert_success(&run);
     let stdout = String::from_utf8_lossy(&run.stdout);
     assert!(
         stdout.contains("motion monitor") && stdout.contains("one-axis-rotation"),
@@ -77,17 +61,7 @@ fn run_flags_the_translation_along_the_axis_of_a_one_axis_rotation() {
 
     let toml = dir.path().join("run.toml");
     std::fs::write(&toml, "[monitor]\nwindow_s = -1.0\n").unwrap();
-    let bad = vicalib(&[
-        "run",
-        "--estimator",
-        "smoother",
-        "--data",
-        path(&data),
-        "--out",
-        path(&out),
-        "--config",
-        path(&toml),
-    ]);
+    let bad = run_estimator("smoother", &data, &out, Some(&toml));
     let stderr = String::from_utf8_lossy(&bad.stderr);
     assert!(!bad.status.success());
     assert!(
@@ -103,22 +77,7 @@ fn run_records_the_information_detector_when_it_is_on() {
     simulate_one_axis_rotation(&data);
     let toml = dir.path().join("run.toml");
     std::fs::write(&toml, "[msckf.monitor]\ndetect = true\n").unwrap();
-    let run = vicalib(&[
-        "run",
-        "--estimator",
-        "msckf",
-        "--data",
-        path(&data),
-        "--out",
-        path(&out),
-        "--config",
-        path(&toml),
-    ]);
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
+    assert_success(&run_estimator("msckf", &data, &out, Some(&toml)));
     let rows = degeneracy_rows(&out);
     let information: Vec<&Vec<String>> = rows.iter().filter(|r| r[5] == "information").collect();
     // Both detectors are recorded.

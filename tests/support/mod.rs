@@ -19,3 +19,29 @@ pub fn vicalib(args: &[&str]) -> Output {
 pub fn path(p: &Path) -> &str {
     p.to_str().expect("a UTF-8 path")
 }
+
+/// Runs `vicalib run --estimator E --data DATA --out OUT [--config CONFIG]` to completion.
+pub fn run_estimator(estimator: &str, data: &Path, out: &Path, config: Option<&Path>) -> Output {
+    let mut args = vec![
+        "run",
+        "--estimator",
+        estimator,
+        "--data",
+        path(data),
+        "--out",
+        path(out),
+    ];
+    if let Some(config) = config {
+        args.extend(["--config", path(config)]);
+    }
+    vicalib(&args)
+}
+
+/// Asserts that a command succeeded, showing its stderr if not.
+pub fn assert_success(output: &Output) {
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+}
