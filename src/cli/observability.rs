@@ -28,7 +28,7 @@ pub struct ObservabilityArgs {
     pub format: Format,
 }
 
-/// `--measurement`.
+/// `--measurement` values, INTERFACE.md's names (of `observability` and `simulate`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum Measurement {
     Bearing,

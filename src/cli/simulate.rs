@@ -2,11 +2,12 @@
 //!
 //! The configuration is the default, then the `--config` file laid over it, then the flags.
 
+use super::observability::Measurement;
 use super::CliResult;
 use clap::builder::{PossibleValuesParser, TypedValueParser};
-use clap::{Args, ValueEnum};
+use clap::Args;
 use std::path::PathBuf;
-use vicalib_shared::dataset::{write_dataset, MeasurementKind};
+use vicalib_shared::dataset::write_dataset;
 use vicalib_shared::sim::{simulate, SimConfig};
 use vicalib_shared::trajectory::Motion;
 
@@ -40,24 +41,6 @@ pub struct SimulateArgs {
     /// Print the full configuration (defaults, --config and flags applied) as TOML, and exit.
     #[arg(long)]
     print_config: bool,
-}
-
-/// `--measurement` values, INTERFACE.md's names.
-#[derive(Clone, Copy, Debug, ValueEnum)]
-enum Measurement {
-    Bearing,
-    Range,
-    RangeBearing,
-}
-
-impl From<Measurement> for MeasurementKind {
-    fn from(m: Measurement) -> Self {
-        match m {
-            Measurement::Bearing => Self::Bearing,
-            Measurement::Range => Self::Range,
-            Measurement::RangeBearing => Self::RangeBearing,
-        }
-    }
 }
 
 /// `--motion` values: the motion names, listed by `--help`.
