@@ -46,6 +46,21 @@ pub struct PoseClone {
 }
 
 impl PoseClone {
+    /// A clone of frame `frame` at rest at time 0 with its first estimate equal to `pose`: the
+    /// fixture of the unit tests.
+    #[cfg(test)]
+    pub(crate) fn at_rest(frame: u64, pose: ImuPose) -> Self {
+        Self {
+            frame,
+            stamp: 0.0,
+            t: 0.0,
+            pose,
+            first_estimate: pose,
+            v_gi: Vec3::zeros(),
+            w_i: Vec3::zeros(),
+        }
+    }
+
     /// The pose as the shared measurement model takes it: the estimate, or the first estimate.
     pub fn at_measurement(&self, first_estimate: bool) -> PoseAtMeasurement {
         let pose = if first_estimate {
@@ -187,15 +202,7 @@ mod tests {
             r_ig: exp_so3(&Vec3::new(0.3, 0.0, 0.1)),
             p_gi: Vec3::new(-1.0, 0.5, 0.0),
         };
-        s.clones.push_back(PoseClone {
-            frame: 0,
-            stamp: 0.0,
-            t: 0.0,
-            pose,
-            first_estimate: pose,
-            v_gi: Vec3::zeros(),
-            w_i: Vec3::zeros(),
-        });
+        s.clones.push_back(PoseClone::at_rest(0, pose));
         let before = s.clone();
         let dx = DVector::from_fn(s.dim(), |i, _| 1e-3 * (i as f64 + 1.0));
         s.correct(&dx);

@@ -424,15 +424,7 @@ mod tests {
         let imu = ImuState::at_rest(Rot3::identity(), Vec3::zeros());
         let mut s = FilterState::new(0.0, imu, calibration, DMatrix::identity(22, 22));
         for frame in 0..clones as u64 {
-            s.clones.push_back(PoseClone {
-                frame,
-                stamp: 0.0,
-                t: 0.0,
-                pose,
-                first_estimate: pose,
-                v_gi: Vec3::zeros(),
-                w_i: Vec3::zeros(),
-            });
+            s.clones.push_back(PoseClone::at_rest(frame, pose));
         }
         let n = s.dim();
         let a = DMatrix::from_fn(n, n, |i, j| {
