@@ -1,22 +1,36 @@
 //! The motion monitor's detection experiment: the chained scenario (`scenarios/monitor.toml`)
-//! simulated for several seeds, the MSCKF run on each, the classifier fed the noisy IMU and the
-//! MSCKF's estimated orientation, velocity and biases (no ground truth), and scored against the
-//! chain's labels.
+//! simulated for several seeds (with `[chain] randomize`, each seed its own chain: durations, axes,
+//! rates, speeds), the MSCKF run on each, the classifier fed the noisy IMU and the MSCKF's
+//! estimated orientation, velocity and biases (no ground truth), and scored against the chain.
 //!
-//! Scores, over the classifier's samples (one per MSCKF update) outside transitions:
+//! Per class, precision `TP / (TP + FP)` and recall `TP / (TP + FN)` over the classifier's samples
+//! (one per MSCKF update), with three labelings of a sample at `t`, whose window is
+//! `(t - window_s, t]`:
 //!
-//! - per class, precision `TP / (TP + FP)` and recall `TP / (TP + FN)`, twice: over *all* samples of
-//!   the segments, and over the *settled* ones, whose whole window lies inside the segment
-//!   (`t - window_s >= segment start`; the first `window_s` of a segment is the detector's latency);
-//! - per degenerate segment, the latency from its start to the first sample with its class (and,
-//!   for the rotating classes, its axis within [`AXIS_TOLERANCE`]);
+//! - *instant*: the label of the segment `t` lies in (samples inside transitions left out);
+//! - *window*: the window-truth label ([`window_truth`]: the most specific primitive the true
+//!   motion satisfies over the whole window, from the chain's definitions), over every sample,
+//!   those whose window truth is ambiguous left out and counted;
+//! - *settled*: the instant label, only samples whose whole window lies inside the segment
+//!   (`t - window_s >= segment start`).
+//!
+//! The three count the class; for the window labeling, the correct samples of a class with an axis
+//! are also checked against the true axis ([`AXIS_TOLERANCE`], signed). Events:
+//!
+//! - a degenerate segment is *detected* when some sample inside it has its class and, for the
+//!   classes with an axis (the rotating ones), its axis within [`AXIS_TOLERANCE`]; its latency is
+//!   from its start to the first such sample;
+//! - a *flagged stretch* is a run of consecutive samples of one degenerate class; it is false when
+//!   none of its samples has that class as window truth (ambiguous samples match nothing);
 //! - false flags: samples of random segments after their first second classified as a class with
 //!   unsupported directions.
 
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
+use std::str::FromStr;
 
 use vicalib_filter::{run_msckf, MsckfConfig};
 use vicalib_shared::atomic::write_atomic;
@@ -26,7 +40,8 @@ use vicalib_shared::monitor::{
     monitor_history, unsupported_directions, Classification, MotionMonitorConfig,
 };
 use vicalib_shared::sim::{simulate_along, SimConfig};
-use vicalib_shared::trajectory::{ChainConfig, ChainedTrajectory, Motion};
+use vicalib_shared::trajectory::window_truth::{describe, label, window_truth, WindowTruth};
+use vicalib_shared::trajectory::{ChainConfig, ChainedTrajectory, Motion, PlannedSegment};
 
 use crate::monitor_protection::run_protection_experiment;
 use crate::plots::{line_plot, Line};
@@ -54,6 +69,27 @@ impl MonitorScenario {
     }
 }
 
+/// The parts of the experiment (`--only`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MonitorPart {
+    Detection,
+    Protection,
+}
+
+impl FromStr for MonitorPart {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "detection" => Ok(Self::Detection),
+            "protection" => Ok(Self::Protection),
+            _ => Err(format!(
+                "--only: unknown part `{s}` of the monitor experiment (expected detection or protection)"
+            )),
+        }
+    }
+}
+
 /// Sample counts of one class.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Counts {
@@ -70,19 +106,75 @@ impl Counts {
     }
 }
 
+/// Counts one sample of true class `truth` classified as `class`.
+fn tally(map: &mut BTreeMap<String, Counts>, truth: Motion, class: Motion) {
+    if truth == class {
+        map.entry(truth.name().to_string()).or_default().tp += 1;
+    } else {
+        map.entry(truth.name().to_string()).or_default().fn_ += 1;
+        map.entry(class.name().to_string()).or_default().fp += 1;
+    }
+}
+
+/// Whether a detected axis agrees with the true one (within [`AXIS_TOLERANCE`]); true when either
+/// has none (e.g. `straight-line`, whose true label carries no axis).
+pub fn axis_agrees(detected: Option<Vec3>, truth: Option<Vec3>) -> bool {
+    match (detected, truth) {
+        (Some(a), Some(k)) => a.angle(&k) < AXIS_TOLERANCE,
+        _ => true,
+    }
+}
+
 /// The scores of one seed.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct SeedScores {
     pub seed: u64,
-    /// Per class name: counts over all and over settled samples.
-    pub all: BTreeMap<String, Counts>,
+    /// The seed's chain.
+    pub chain: Vec<PlannedSegment>,
+    /// Per class name: counts with the instant, window-truth and settled labels.
+    pub instant: BTreeMap<String, Counts>,
+    pub window: BTreeMap<String, Counts>,
     pub settled: BTreeMap<String, Counts>,
+    /// Samples scored with the window-truth label, and those left out as ambiguous.
+    pub window_samples: usize,
+    pub ambiguous: usize,
+    /// Window-truth samples and their misclassified ones, by where the window lies
+    /// ([`WINDOW_PLACES`]).
+    pub window_places: [(usize, usize); 3],
+    /// Per class (window truth): correct samples whose class has an axis, and those of them
+    /// whose axis agrees.
+    pub axis: BTreeMap<String, (usize, usize)>,
     /// Per degenerate segment: (class, latency in s; `None`: never detected).
     pub latencies: Vec<(String, Option<f64>)>,
+    /// Per degenerate class: flagged stretches and false ones.
+    pub stretches: BTreeMap<String, (usize, usize)>,
     /// Samples of random segments after their first second with a degenerate class, and how many
     /// such samples there were.
     pub false_flags: usize,
     pub random_samples: usize,
+}
+
+/// Where a window lies: inside one segment; over a whole transition (both neighbours' own
+/// motion in it); over part of one only (the window's oldest or newest end inside the blend,
+/// where one side enters with the smooth step's small weight).
+pub const WINDOW_PLACES: [&str; 3] = [
+    "inside one segment",
+    "over a whole transition",
+    "over part of a transition",
+];
+
+/// The index in [`WINDOW_PLACES`] of the window `(from, to]` over `segments`.
+fn window_place(segments: &[(Motion, f64, f64)], from: f64, to: f64) -> usize {
+    if segments.iter().any(|(_, s, e)| *s <= from && to <= *e) {
+        0
+    } else if segments
+        .windows(2)
+        .any(|pair| from <= pair[0].2 && pair[1].1 <= to)
+    {
+        1
+    } else {
+        2
+    }
 }
 
 /// Whether the class has directions it cannot support (a degenerate segment).
@@ -91,59 +183,90 @@ pub fn is_degenerate(motion: Motion) -> bool {
     !unsupported_directions(&class, false, &vicalib_shared::geometry::Rot3::identity()).is_empty()
 }
 
-/// Scores one timeline against the chain's labels; `axis` the true rotation axis in {I}.
+/// The true axis of a segment's own label (rotating classes; `None` otherwise).
+fn segment_axis(segment: &PlannedSegment) -> Option<Vec3> {
+    match label(&[describe(segment)]) {
+        WindowTruth::Label { axis, .. } => axis,
+        WindowTruth::Ambiguous => None,
+    }
+}
+
+/// Scores one timeline against `chain` (module doc).
 pub fn score(
     seed: u64,
     chain: &ChainedTrajectory,
     timeline: &[(f64, Classification)],
     window_s: f64,
-    axis: Vec3,
 ) -> SeedScores {
     let mut scores = SeedScores {
         seed,
+        chain: chain.plan().to_vec(),
         ..SeedScores::default()
     };
     let segments = chain.segments();
-    for &(t, class) in timeline {
+    let truths: Vec<WindowTruth> = timeline
+        .iter()
+        .map(|(t, _)| window_truth(chain, t - window_s, *t))
+        .collect();
+    for (&(t, class), truth) in timeline.iter().zip(&truths) {
+        match *truth {
+            WindowTruth::Ambiguous => scores.ambiguous += 1,
+            WindowTruth::Label { motion, axis } => {
+                scores.window_samples += 1;
+                tally(&mut scores.window, motion, class.motion);
+                let place = &mut scores.window_places[window_place(&segments, t - window_s, t)];
+                place.0 += 1;
+                place.1 += usize::from(motion != class.motion);
+                if motion == class.motion && axis.is_some() && class.axis.is_some() {
+                    let entry = scores.axis.entry(motion.name().to_string()).or_default();
+                    entry.0 += 1;
+                    entry.1 += usize::from(axis_agrees(class.axis, axis));
+                }
+            }
+        }
         let Some(&(label, start, _)) = segments.iter().find(|(_, s, e)| *s <= t && t <= *e) else {
             continue;
         };
-        let settled = t - window_s >= start;
-        for (motion, counts) in [(label, true), (class.motion, false)] {
-            let hit = class.motion == label;
-            for (map, use_it) in [(&mut scores.all, true), (&mut scores.settled, settled)] {
-                if !use_it {
-                    continue;
-                }
-                let c = map.entry(motion.name().to_string()).or_default();
-                match (hit, counts) {
-                    (true, true) => c.tp += 1,
-                    (false, true) => c.fn_ += 1,
-                    (false, false) => c.fp += 1,
-                    (true, false) => {}
-                }
-            }
+        tally(&mut scores.instant, label, class.motion);
+        if t - window_s >= start {
+            tally(&mut scores.settled, label, class.motion);
         }
         if label == Motion::Random && t >= start + 1.0 {
             scores.random_samples += 1;
             scores.false_flags += usize::from(is_degenerate(class.motion));
         }
     }
-    for &(label, start, end) in &segments {
-        if !is_degenerate(label) {
+    for (&(motion, start, end), planned) in segments.iter().zip(chain.plan()) {
+        if !is_degenerate(motion) {
             continue;
         }
+        let truth_axis = segment_axis(planned);
         let first = timeline.iter().find(|(t, c)| {
-            *t >= start
-                && *t <= end
-                && c.motion == label
-                && c.axis.is_none_or(|a| {
-                    label == Motion::StraightLine || a.angle(&axis) < AXIS_TOLERANCE
-                })
+            *t >= start && *t <= end && c.motion == motion && axis_agrees(c.axis, truth_axis)
         });
         scores
             .latencies
-            .push((label.name().to_string(), first.map(|(t, _)| t - start)));
+            .push((motion.name().to_string(), first.map(|(t, _)| t - start)));
+    }
+    let mut i = 0;
+    while i < timeline.len() {
+        let class = timeline[i].1.motion;
+        let run = timeline[i..]
+            .iter()
+            .take_while(|(_, c)| c.motion == class)
+            .count();
+        if is_degenerate(class) {
+            let matched = truths[i..i + run]
+                .iter()
+                .any(|w| matches!(w, WindowTruth::Label { motion, .. } if *motion == class));
+            let entry = scores
+                .stretches
+                .entry(class.name().to_string())
+                .or_default();
+            entry.0 += 1;
+            entry.1 += usize::from(!matched);
+        }
+        i += run;
     }
     scores
 }
@@ -174,75 +297,165 @@ pub fn run_seed(
     Ok(monitor_history(&dataset, &history, &scenario.monitor).timeline)
 }
 
-/// Runs the experiment (`runs` overrides the scenario's count) and writes `monitor.json`,
-/// `monitor.md` and `monitor-timeline.svg` (the first seed) into `out`, then the protection part
-/// ([`run_protection_experiment`], appended to the markdown); returns the markdown.
+/// Runs the experiment (`runs` overrides the scenario's count; `only` one of its parts) and writes
+/// into `out`: detection `monitor.json`, `monitor.md` and `monitor-timeline.svg` (the first seed),
+/// each seed on its own chain ([`ChainedTrajectory::for_seed`]); protection
+/// ([`run_protection_experiment`], on the fixed chain of `[chain]`, [`ChainedTrajectory::new`], as
+/// it was built; appended to the markdown). Returns the markdown.
 pub fn run_monitor_experiment(
     scenario: &MonitorScenario,
     runs: Option<u32>,
+    only: Option<MonitorPart>,
     out: &Path,
 ) -> Result<String, String> {
     scenario.monitor.validate()?;
-    let chain = ChainedTrajectory::new(&scenario.chain).map_err(|e| e.to_string())?;
-    let axis = Vec3::from(scenario.chain.motion_parameters.axis).normalize();
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
     let seeds: Vec<u64> = (0..runs.unwrap_or(scenario.runs))
         .map(|i| scenario.first_seed + u64::from(i))
         .collect();
-    let mut all = Vec::new();
-    for &seed in &seeds {
-        let timeline = run_seed(scenario, &chain, seed)?;
-        if all.is_empty() {
-            timeline_plot(&out.join("monitor-timeline.svg"), &chain, &timeline, seed)?;
+    let mut md = String::new();
+    if only != Some(MonitorPart::Protection) {
+        let runs = seeds
+            .par_iter()
+            .map(|&seed| {
+                let chain = ChainedTrajectory::for_seed(&scenario.chain, seed)
+                    .map_err(|e| format!("seed {seed}: {e}"))?;
+                let timeline = run_seed(scenario, &chain, seed)?;
+                Ok((chain, timeline))
+            })
+            .collect::<Result<Vec<_>, String>>()?;
+        if let (Some((chain, timeline)), Some(&seed)) = (runs.first(), seeds.first()) {
+            timeline_plot(
+                &out.join("monitor-timeline.svg"),
+                chain,
+                timeline,
+                seed,
+                scenario.monitor.window_s,
+            )?;
         }
-        all.push(score(
-            seed,
-            &chain,
-            &timeline,
-            scenario.monitor.window_s,
-            axis,
-        ));
+        let all: Vec<SeedScores> = seeds
+            .iter()
+            .zip(&runs)
+            .map(|(&seed, (chain, timeline))| {
+                score(seed, chain, timeline, scenario.monitor.window_s)
+            })
+            .collect();
+        let json = serde_json::to_string_pretty(&all).map_err(|e| e.to_string())?;
+        write_atomic(&out.join("monitor.json"), json.as_bytes())
+            .map_err(|e| format!("{}: {e}", out.display()))?;
+        md.push_str(&markdown(&all));
     }
-    let json = serde_json::to_string_pretty(&all).map_err(|e| e.to_string())?;
-    write_atomic(&out.join("monitor.json"), json.as_bytes())
-        .map_err(|e| format!("{}: {e}", out.display()))?;
-    let mut md = markdown(&all);
-    md.push_str("\n## Protection\n\n");
-    md.push_str(&run_protection_experiment(scenario, &chain, &seeds, out)?);
+    if only != Some(MonitorPart::Detection) {
+        let chain = ChainedTrajectory::new(&scenario.chain).map_err(|e| e.to_string())?;
+        md.push_str("\n## Protection\n\n");
+        md.push_str(&run_protection_experiment(scenario, &chain, &seeds, out)?);
+    }
     write_atomic(&out.join("monitor.md"), md.as_bytes())
         .map_err(|e| format!("{}: {e}", out.display()))?;
     Ok(md)
 }
 
-/// Tables over all seeds: precision and recall per class (all / settled samples), latency (mean and
-/// largest over seeds), false flags.
+/// Sums a per-class map over the seeds.
+fn total<T: Default + Clone>(
+    scores: &[SeedScores],
+    of: impl Fn(&SeedScores) -> &BTreeMap<String, T>,
+    add: impl Fn(&mut T, &T),
+) -> BTreeMap<String, T> {
+    let mut out: BTreeMap<String, T> = BTreeMap::new();
+    for s in scores {
+        for (k, v) in of(s) {
+            add(out.entry(k.clone()).or_default(), v);
+        }
+    }
+    out
+}
+
+/// `a / b` to three decimals, `-` when `b` is zero.
+fn fraction(a: usize, b: usize) -> String {
+    if b == 0 {
+        "-".to_string()
+    } else {
+        format!("{:.3}", a as f64 / b as f64)
+    }
+}
+
+/// Tables over all seeds: per class precision and recall with the three labelings and the axis
+/// agreement; per degenerate class the events (segments detected, latency mean and largest over
+/// seeds, flagged stretches, false ones); ambiguous windows; false flags.
 pub fn markdown(scores: &[SeedScores]) -> String {
-    let mut total_all: BTreeMap<String, Counts> = BTreeMap::new();
-    let mut total_settled: BTreeMap<String, Counts> = BTreeMap::new();
+    let add_counts = |a: &mut Counts, b: &Counts| a.add(b);
+    let add_pair = |a: &mut (usize, usize), b: &(usize, usize)| {
+        a.0 += b.0;
+        a.1 += b.1;
+    };
+    let instant = total(scores, |s| &s.instant, add_counts);
+    let window = total(scores, |s| &s.window, add_counts);
+    let settled = total(scores, |s| &s.settled, add_counts);
+    let axis = total(scores, |s| &s.axis, add_pair);
+    let stretches = total(scores, |s| &s.stretches, add_pair);
     let mut latencies: BTreeMap<String, Vec<Option<f64>>> = BTreeMap::new();
     for s in scores {
-        for (k, c) in &s.all {
-            total_all.entry(k.clone()).or_default().add(c);
-        }
-        for (k, c) in &s.settled {
-            total_settled.entry(k.clone()).or_default().add(c);
-        }
         for (k, l) in &s.latencies {
             latencies.entry(k.clone()).or_default().push(*l);
         }
     }
+    let durations: Vec<f64> = scores
+        .iter()
+        .flat_map(|s| s.chain.iter().map(|p| p.duration))
+        .collect();
+    let (shortest, longest) = durations
+        .iter()
+        .fold((f64::MAX, 0.0_f64), |(lo, hi), &d| (lo.min(d), hi.max(d)));
+    let angles: Vec<f64> = scores
+        .iter()
+        .flat_map(|s| {
+            let axes: Vec<Option<Vec3>> = s.chain.iter().map(segment_axis).collect();
+            axes.windows(2)
+                .filter_map(|pair| Some(pair[0]?.angle(&pair[1]?).to_degrees()))
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    let adjacent = if angles.is_empty() {
+        String::new()
+    } else {
+        let (lo, hi) = angles
+            .iter()
+            .fold((f64::MAX, 0.0_f64), |(lo, hi), &a| (lo.min(a), hi.max(a)));
+        format!("; axes of adjacent rotating segments {lo:.0}-{hi:.0} deg apart")
+    };
     let mut md = format!(
-        "Seeds {}; samples at the MSCKF's updates (10 Hz), transitions excluded.\n\n",
+        "Seeds {}; samples at the MSCKF's updates (10 Hz); segment lengths {shortest:.2}-{longest:.2} s{adjacent}.\n\n",
         scores
             .iter()
             .map(|s| s.seed.to_string())
             .collect::<Vec<_>>()
             .join(", ")
     );
-    md.push_str("| class | precision (all) | recall (all) | precision (settled) | recall (settled) | latency mean (s) | latency max (s) | missed segments |\n|---|---|---|---|---|---|---|---|\n");
-    for (class, c) in &total_all {
-        let s = total_settled.get(class).copied().unwrap_or_default();
-        let lat = latencies.get(class).cloned().unwrap_or_default();
+    md.push_str("| class | precision (instant) | recall (instant) | precision (window) | recall (window) | precision (settled) | recall (settled) | axis within 0.2 rad (window, correct samples) |\n|---|---|---|---|---|---|---|---|\n");
+    let classes: std::collections::BTreeSet<&String> =
+        instant.keys().chain(window.keys()).collect();
+    for class in classes {
+        let [i, w, s] =
+            [&instant, &window, &settled].map(|m| m.get(class).copied().unwrap_or_default());
+        let (checked, agreed) = axis.get(class).copied().unwrap_or_default();
+        let axis_cell = if checked == 0 {
+            "-".to_string()
+        } else {
+            format!("{agreed}/{checked}")
+        };
+        let _ = writeln!(
+            md,
+            "| {class} | {} | {} | {} | {} | {} | {} | {axis_cell} |",
+            fraction(i.tp, i.tp + i.fp),
+            fraction(i.tp, i.tp + i.fn_),
+            fraction(w.tp, w.tp + w.fp),
+            fraction(w.tp, w.tp + w.fn_),
+            fraction(s.tp, s.tp + s.fp),
+            fraction(s.tp, s.tp + s.fn_),
+        );
+    }
+    md.push_str("\n| class | segments detected | latency mean (s) | latency max (s) | flagged stretches | false stretches |\n|---|---|---|---|---|---|\n");
+    for (class, lat) in &latencies {
         let found: Vec<f64> = lat.iter().flatten().copied().collect();
         let (mean, max) = if found.is_empty() {
             ("-".to_string(), "-".to_string())
@@ -252,22 +465,34 @@ pub fn markdown(scores: &[SeedScores]) -> String {
                 format!("{:.2}", found.iter().copied().fold(0.0, f64::max)),
             )
         };
-        let missed = if lat.is_empty() {
-            "-".to_string()
-        } else {
-            (lat.len() - found.len()).to_string()
-        };
+        let (flagged, false_) = stretches.get(class).copied().unwrap_or_default();
         let _ = writeln!(
             md,
-            "| {class} | {} | {} | {} | {} | {mean} | {max} | {missed} |",
-            ratio(c.tp, c.fp),
-            ratio(c.tp, c.fn_),
-            ratio(s.tp, s.fp),
-            ratio(s.tp, s.fn_)
+            "| {class} | {}/{} | {mean} | {max} | {flagged} | {false_} |",
+            found.len(),
+            lat.len()
         );
     }
-    let flags: usize = scores.iter().map(|s| s.false_flags).sum();
-    let samples: usize = scores.iter().map(|s| s.random_samples).sum();
+    for (class, (flagged, false_)) in &stretches {
+        if !latencies.contains_key(class) {
+            let _ = writeln!(md, "| {class} | - | - | - | {flagged} | {false_} |");
+        }
+    }
+    let sum = |f: fn(&SeedScores) -> usize| scores.iter().map(f).sum::<usize>();
+    let (ambiguous, scored) = (sum(|s| s.ambiguous), sum(|s| s.window_samples));
+    let _ = writeln!(
+        md,
+        "\nWindow truth ambiguous (left out of the window columns): {ambiguous} of {} samples.",
+        ambiguous + scored
+    );
+    md.push_str("\n| window | samples (window truth) | misclassified |\n|---|---|---|\n");
+    for (i, place) in WINDOW_PLACES.iter().enumerate() {
+        let (n, wrong) = scores.iter().fold((0, 0), |(n, w), s| {
+            (n + s.window_places[i].0, w + s.window_places[i].1)
+        });
+        let _ = writeln!(md, "| {place} | {n} | {wrong} ({}) |", fraction(wrong, n));
+    }
+    let (flags, samples) = (sum(|s| s.false_flags), sum(|s| s.random_samples));
     let _ = writeln!(
         md,
         "\nFalse flags in random segments after their first second: {flags} of {samples} samples."
@@ -275,26 +500,29 @@ pub fn markdown(scores: &[SeedScores]) -> String {
     md
 }
 
-/// `tp / (tp + other)` to three decimals, `-` when both are zero.
-fn ratio(tp: usize, other: usize) -> String {
-    if tp + other == 0 {
-        "-".to_string()
-    } else {
-        format!("{:.3}", tp as f64 / (tp + other) as f64)
-    }
-}
-
-/// Labels and classes over time for one seed (class index as in `Motion::ALL`; -1: transition).
+/// Labels and classes over time for one seed (class index as in `Motion::ALL`; instant label -1:
+/// transition; window truth -2: ambiguous).
 fn timeline_plot(
     path: &Path,
     chain: &ChainedTrajectory,
     timeline: &[(f64, Classification)],
     seed: u64,
+    window_s: f64,
 ) -> Result<(), String> {
     let index = |m: Motion| Motion::ALL.iter().position(|x| *x == m).unwrap_or(0) as f64;
-    let truth = timeline
+    let instant = timeline
         .iter()
         .map(|(t, _)| (*t, chain.label(*t).map_or(-1.0, index)))
+        .collect();
+    let window = timeline
+        .iter()
+        .map(|(t, _)| {
+            let truth = match window_truth(chain, t - window_s, *t) {
+                WindowTruth::Label { motion, .. } => index(motion),
+                WindowTruth::Ambiguous => -2.0,
+            };
+            (*t, truth)
+        })
         .collect();
     let detected = timeline
         .iter()
@@ -306,8 +534,13 @@ fn timeline_plot(
         "class index (docs/MONITOR.md)",
         &[
             Line {
-                name: "label".into(),
-                points: truth,
+                name: "instant label".into(),
+                points: instant,
+                dashed: false,
+            },
+            Line {
+                name: "window truth".into(),
+                points: window,
                 dashed: false,
             },
             Line {
@@ -324,47 +557,151 @@ mod tests {
     use super::*;
     use vicalib_shared::trajectory::ChainSegment;
 
-    #[test]
-    fn scores_count_hits_misses_latency_and_false_flags() {
-        let segment = |motion| ChainSegment {
-            motion,
-            duration: 4.0,
-        };
+    fn chain_of(motions: [Motion; 2]) -> ChainedTrajectory {
         let config = ChainConfig {
-            segments: vec![segment(Motion::Random), segment(Motion::OneAxisRotation)],
+            segments: motions
+                .map(|motion| ChainSegment {
+                    motion,
+                    duration: 4.0,
+                })
+                .to_vec(),
             ..ChainConfig::default()
         };
-        let chain = ChainedTrajectory::new(&config).unwrap();
+        ChainedTrajectory::new(&config).unwrap()
+    }
+
+    fn sample(i: i32, motion: Motion, axis: Option<Vec3>) -> (f64, Classification) {
+        (f64::from(i) * 0.1, Classification { motion, axis })
+    }
+
+    #[test]
+    fn scores_count_hits_misses_latency_stretches_and_false_flags() {
+        let chain = chain_of([Motion::Random, Motion::OneAxisRotation]);
         let (y, x) = (Some(Vec3::y()), Some(Vec3::x()));
         // Random segment [0, 4]: one false flag at 2.0 s; transition [4, 4.5]; one-axis rotation
         // [4.5, 8.5]: random until 5.0 s, then the wrong axis (right class, not a detection), random
         // again at 5.5 s, found with its axis at 6.0 s.
         let timeline: Vec<(f64, Classification)> = (0..=85)
-            .map(|i| {
-                let t = f64::from(i) * 0.1;
-                let (motion, axis) = match i {
-                    20 => (Motion::StraightLine, None),
-                    0..=49 => (Motion::Random, None),
-                    50..=54 => (Motion::OneAxisRotation, x),
-                    55..=59 => (Motion::Random, None),
-                    _ => (Motion::OneAxisRotation, y),
-                };
-                (t, Classification { motion, axis })
+            .map(|i| match i {
+                20 => sample(i, Motion::StraightLine, None),
+                0..=49 => sample(i, Motion::Random, None),
+                50..=54 => sample(i, Motion::OneAxisRotation, x),
+                55..=59 => sample(i, Motion::Random, None),
+                _ => sample(i, Motion::OneAxisRotation, y),
             })
             .collect();
-        let s = score(7, &chain, &timeline, 1.0, Vec3::y());
+        let s = score(7, &chain, &timeline, 1.0);
         assert_eq!((s.false_flags, s.random_samples), (1, 31));
         assert_eq!(s.latencies.len(), 1);
         let latency = s.latencies[0].1.unwrap();
         assert!((latency - 1.5).abs() < 1e-9, "{latency}");
-        // 41 samples in each segment; precision and recall count the class, not the axis.
-        let oar = s.all["one-axis-rotation"];
+        // Instant: 41 samples in each segment; precision and recall count the class, not the axis.
+        let oar = s.instant["one-axis-rotation"];
         assert_eq!((oar.tp, oar.fp, oar.fn_), (31, 0, 10));
-        let random = s.all["random"];
+        let random = s.instant["random"];
         assert_eq!((random.tp, random.fp, random.fn_), (40, 10, 1));
         // Settled: t - 1 >= 4.5, so only the second random stretch is missed.
         assert_eq!(s.settled["one-axis-rotation"].fn_, 5);
+        // Window truth: random while the window (t - 1, t] holds random or the blend (t < 5.5);
+        // every sample scored (the transition's too) but the one at 0 s, whose window holds none
+        // of the chain (ambiguous).
+        assert_eq!((s.window_samples, s.ambiguous), (85, 1));
+        let oar = s.window["one-axis-rotation"];
+        assert_eq!((oar.tp, oar.fp, oar.fn_), (26, 5, 5));
+        let random = s.window["random"];
+        assert_eq!((random.tp, random.fp, random.fn_), (48, 5, 6));
+        assert_eq!(s.axis["one-axis-rotation"], (26, 26));
+        // Windows of 1 s: inside a segment for 1 <= t <= 4 and t >= 5.5; over the whole
+        // transition [4, 4.5] for 4.5 <= t <= 5.0; over part of one otherwise (and before the
+        // chain's start for t < 1). Misclassified: 2.0 s and 5.5-5.9 s (inside), 5.0 s (whole),
+        // 5.1-5.4 s (part).
+        assert_eq!(s.window_places, [(62, 6), (6, 1), (17, 4)]);
+        // Stretches: straight line at 2.0 s and the wrong-axis one-axis rotation at 5.0 s cover
+        // only random windows (false); the last one-axis rotation is true.
+        assert_eq!(s.stretches["straight-line"], (1, 1));
+        assert_eq!(s.stretches["one-axis-rotation"], (2, 1));
+        assert_eq!(s.chain, chain.plan());
         let md = markdown(&[s]);
-        assert!(md.contains("| one-axis-rotation | 1.000 | 0.756 |"), "{md}");
+        assert!(
+            md.contains(
+                "| one-axis-rotation | 1.000 | 0.756 | 0.839 | 0.839 | 1.000 | 0.839 | 26/26 |"
+            ),
+            "{md}"
+        );
+        assert!(
+            md.contains("| one-axis-rotation | 1/1 | 1.50 | 1.50 | 2 | 1 |"),
+            "{md}"
+        );
+        assert!(
+            md.contains("ambiguous (left out of the window columns): 1 of 86"),
+            "{md}"
+        );
+    }
+
+    #[test]
+    fn a_one_axis_rotation_over_the_seam_into_a_circle_about_its_axis_is_right() {
+        // OAR(y) [0, 4], transition, circle(y) [4.5, 8.5]; the classifier says one-axis rotation
+        // about y until 5.4 s, then circle: right by the window truth, false at the instant.
+        let chain = chain_of([Motion::OneAxisRotation, Motion::CircularPlanar]);
+        let timeline: Vec<(f64, Classification)> = (10..=85)
+            .map(|i| match i {
+                ..=54 => sample(i, Motion::OneAxisRotation, Some(Vec3::y())),
+                _ => sample(i, Motion::CircularPlanar, Some(Vec3::y())),
+            })
+            .collect();
+        let s = score(1, &chain, &timeline, 1.0);
+        let (instant, window) = (
+            s.instant["one-axis-rotation"],
+            s.window["one-axis-rotation"],
+        );
+        assert_eq!((instant.tp, instant.fp, instant.fn_), (31, 10, 0));
+        assert_eq!((window.tp, window.fp, window.fn_), (45, 0, 0));
+        assert_eq!(s.window["circular-planar"].fn_, 0);
+        assert_eq!(s.stretches["one-axis-rotation"], (1, 0));
+    }
+
+    #[test]
+    fn seed_1000s_constant_rate_segment_keeps_v_i_within_the_circle_threshold() {
+        // docs/MONITOR.md, Detection: why that segment's settled windows are called circles.
+        use vicalib_shared::trajectory::Trajectory;
+        let scenario = MonitorScenario::builtin();
+        let chain = ChainedTrajectory::for_seed(&scenario.chain, 1000).unwrap();
+        let (motion, start, end) = chain.segments()[4];
+        assert_eq!(motion, Motion::ConstantRateAccel);
+        let k = Vec3::from(chain.plan()[4].parameters.axis).normalize();
+        let t = 53.0;
+        assert!(start + 1.5 <= t && t <= end, "[{start}, {end}]");
+        let ks: Vec<_> = (0..=15)
+            .map(|i| chain.kinematics(t - 1.5 + 0.1 * f64::from(i)))
+            .collect();
+        // v_GI within 26 deg of the rotation axis in {G}, so v_I = R_IG v_GI barely turns.
+        let along = ks
+            .iter()
+            .map(|q| q.v_gi.normalize().dot(&(q.r_ig.inverse() * k)))
+            .fold(1.0, f64::min);
+        let v_i: Vec<Vec3> = ks.iter().map(|q| q.r_ig * q.v_gi).collect();
+        let mean = v_i.iter().sum::<Vec3>() / v_i.len() as f64;
+        let spread =
+            (v_i.iter().map(|v| (v - mean).norm_squared()).sum::<f64>() / v_i.len() as f64).sqrt();
+        assert!(along > 0.9, "{along}");
+        assert!(spread < scenario.monitor.velocity_floor, "{spread}");
+        let truth = WindowTruth::Label {
+            motion,
+            axis: Some(k),
+        };
+        assert_eq!(window_truth(&chain, t - 1.5, t), truth);
+    }
+
+    #[test]
+    fn parts_parse_with_an_error_naming_the_choices() {
+        assert_eq!(
+            "detection".parse::<MonitorPart>(),
+            Ok(MonitorPart::Detection)
+        );
+        let err = "both".parse::<MonitorPart>().unwrap_err();
+        assert!(
+            err.contains("`both`") && err.contains("detection or protection"),
+            "{err}"
+        );
     }
 }

@@ -1,4 +1,5 @@
-//! `vicalib experiment NAME [--runs N] [--shard I/N] --out DIR` and `vicalib experiment merge DIR...`.
+//! `vicalib experiment NAME [--runs N] [--shard I/N] --out DIR` and `vicalib experiment merge DIR...`;
+//! `vicalib experiment monitor [--runs N] [--only detection|protection] --out DIR`.
 
 use super::CliResult;
 use clap::Args;
@@ -26,6 +27,9 @@ pub struct ExperimentArgs {
     /// Output directory (job records, tables, plots).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// `monitor` only: run one part, `detection` or `protection` (both by default).
+    #[arg(long)]
+    pub only: Option<String>,
 }
 
 pub fn run(args: ExperimentArgs) -> CliResult {
@@ -51,12 +55,24 @@ pub fn run(args: ExperimentArgs) -> CliResult {
         .ok_or_else(|| format!("experiment {}: --out DIR is required", args.name))?;
     if args.name == "monitor" {
         // The motion monitor's detection experiment: its own scenario model (a chained sequence).
-        let scenario = vicalib_experiments::monitor::MonitorScenario::builtin();
+        use vicalib_experiments::monitor::{run_monitor_experiment, MonitorPart, MonitorScenario};
+        let only = args
+            .only
+            .as_deref()
+            .map(str::parse::<MonitorPart>)
+            .transpose()?;
+        let scenario = MonitorScenario::builtin();
         print!(
             "{}",
-            vicalib_experiments::monitor::run_monitor_experiment(&scenario, args.runs, &out)?
+            run_monitor_experiment(&scenario, args.runs, only, &out)?
         );
         return Ok(());
+    }
+    if args.only.is_some() {
+        return Err(format!(
+            "experiment {}: --only applies to the monitor experiment only",
+            args.name
+        ));
     }
     let scenario = Scenario::load(&args.name)?;
     super::interrupt::install()?;

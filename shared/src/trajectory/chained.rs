@@ -20,9 +20,28 @@
 //! `v_{k+1} = v_k + h (a_k + a_{k+1}) / 2` (predictor-corrector for the circle's law). Between nodes
 //! `a_G` is linear, `v_GI` and `p_GI` its exact integrals (so position is C2 and consistent with the
 //! velocity and acceleration to rounding), `R_GI(t_k + tau) = R_k Exp(w_k tau + alpha_k tau^2 / 2)`,
-//! and `w_I`, `alpha_I` are the laws themselves, which the orientation follows to `O(|w||alpha| h^2)`.
+//! and `w_I`, `alpha_I` are the laws themselves, which the orientation follows to
+//! `O((|w||alpha| + |d alpha / dt|) h^2)`.
+//!
+//! The segments' parameters are either fixed ([`ChainedTrajectory::new`]: every segment the
+//! configured duration and `motion_parameters`) or, with `randomize`, drawn per seed
+//! ([`ChainedTrajectory::for_seed`], [`ChainConfig::plan`]): per segment, a duration (rounded to a
+//! whole number of `step_s`), an angular rate, a speed, a horizontal heading of travel uniform in
+//! `[0, 2 pi)` in {G}, a rotation axis `k` uniform on the unit sphere of {I}, and a global
+//! acceleration (magnitude from its range, direction uniform on the sphere), the scalars uniform
+//! in their [`ChainRanges`] ranges, all from the
+//! ChaCha8 stream [`CHAIN_STREAM`] of the seed (so the chain does not change the simulator's
+//! noise draws, and the same seed gives the same chain on any thread). The primitives keep their
+//! definitions (INTERFACE.md, [`build_motion`]): the rotating ones turn about `k` in {I}; in the
+//! chain `k` is vertical in {G} only if the orientation the previous segments left puts it there
+//! (neither the fixed nor the randomized chain steers the orientation), which no primitive's
+//! definition needs (`circular-planar`: constant `w_I` and `v_I`; `constant-rate-accel`: constant
+//! `w_I` and `a_G`).
 
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use std::f64::consts::TAU;
 use std::fmt;
 
 use super::analytic::AnalyticTrajectory;
@@ -40,22 +59,146 @@ pub struct ChainSegment {
 }
 
 /// The chain (TOML: `segments = [{ motion = "random", duration = 10.0 }, ...]`, `blend_s`,
-/// `step_s`, `[motion_parameters]`).
+/// `step_s`, `randomize`, `[ranges]`, `[motion_parameters]`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ChainConfig {
+    /// The order of the primitives, and (fixed chain) their durations.
     pub segments: Vec<ChainSegment>,
     /// Length of each transition (s).
     pub blend_s: f64,
     /// Integration step (s).
     pub step_s: f64,
-    /// Parameters of every segment's primitive.
+    /// Draw each segment's duration and parameters from the seed ([`ChainRanges`]); `false` (the
+    /// default): the fixed chain, the same for every seed.
+    pub randomize: bool,
+    /// The ranges of the randomized chain.
+    pub ranges: ChainRanges,
+    /// Parameters of every segment's primitive (randomized chain: those not drawn).
     pub motion_parameters: MotionConfig,
+}
+
+/// The ranges `[low, high]` the randomized chain draws from, uniformly (TOML `[ranges]`; every
+/// field optional). `angular_rate` is the constant rate of `circular-planar` and
+/// `constant-rate-accel` and the mean rate of `one-axis-rotation`; its low end above
+/// `rotation_amplitude * rotation_frequency` (0.3 rad/s by default) keeps the one-axis rotation's
+/// rate positive, so its axis keeps its sign. `speed` is that of `straight-line` and
+/// `circular-planar` and the mid-run speed of `constant-rate-accel`; `acceleration` the magnitude
+/// of `constant-rate-accel`'s `a_G`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ChainRanges {
+    /// Segment length (s). Default `[8, 15]`.
+    pub duration_s: [f64; 2],
+    /// rad/s. Default `[0.4, 0.8]`.
+    pub angular_rate: [f64; 2],
+    /// m/s. Default `[0.5, 1.5]`.
+    pub speed: [f64; 2],
+    /// m/s^2. Default `[0.05, 0.2]`.
+    pub acceleration: [f64; 2],
+}
+
+impl Default for ChainRanges {
+    fn default() -> Self {
+        Self {
+            duration_s: [8.0, 15.0],
+            angular_rate: [0.4, 0.8],
+            speed: [0.5, 1.5],
+            acceleration: [0.05, 0.2],
+        }
+    }
+}
+
+/// The ChaCha8 stream number of the randomized chain's draws (the simulator's sensors use 1-4).
+pub const CHAIN_STREAM: u64 = 16;
+
+/// One segment as built: its primitive, length and parameters.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PlannedSegment {
+    pub motion: Motion,
+    /// Length (s), transitions not included.
+    pub duration: f64,
+    pub parameters: MotionConfig,
+}
+
+/// A point drawn uniformly on the unit sphere: `z` uniform in `[-1, 1]`, azimuth in `[0, 2 pi)`.
+fn unit_sphere(rng: &mut ChaCha8Rng) -> [f64; 3] {
+    let z: f64 = rng.random_range(-1.0..=1.0);
+    let azimuth: f64 = rng.random_range(0.0..TAU);
+    let r = (1.0 - z * z).max(0.0).sqrt();
+    [r * azimuth.cos(), r * azimuth.sin(), z]
+}
+
+impl ChainConfig {
+    /// The segments for `seed`: the fixed chain when `randomize` is off (any seed), else each
+    /// segment's duration, axis, rate, speed, heading and acceleration drawn from `seed` (module
+    /// doc; the same draws for every segment whatever its primitive, so segment `i`'s parameters
+    /// do not depend on the primitives before it).
+    pub fn plan(&self, seed: u64) -> Result<Vec<PlannedSegment>, ChainError> {
+        if !self.randomize {
+            return Ok(self.fixed_plan());
+        }
+        let r = &self.ranges;
+        let ranges = [
+            ("ranges.duration_s", r.duration_s),
+            ("ranges.angular_rate", r.angular_rate),
+            ("ranges.speed", r.speed),
+            ("ranges.acceleration", r.acceleration),
+        ];
+        for (field, [lo, hi]) in ranges {
+            if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && lo <= hi) {
+                return Err(ChainError::BadRange {
+                    field: field.to_string(),
+                    range: [lo, hi],
+                });
+            }
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        rng.set_stream(CHAIN_STREAM);
+        let draw = |rng: &mut ChaCha8Rng, [lo, hi]: [f64; 2]| rng.random_range(lo..=hi);
+        let mut plan = Vec::with_capacity(self.segments.len());
+        for segment in &self.segments {
+            // On the integration grid, like the fixed chain's lengths: a seam between grid nodes
+            // would leave `a_G` of the blend's last cell in the next segment (an `O(a h)` velocity).
+            let duration = (draw(&mut rng, r.duration_s) / self.step_s).round() * self.step_s;
+            let angular_rate = draw(&mut rng, r.angular_rate);
+            let speed = draw(&mut rng, r.speed);
+            let heading = rng.random_range(0.0..TAU);
+            let magnitude = draw(&mut rng, r.acceleration);
+            let axis = unit_sphere(&mut rng);
+            let acceleration = unit_sphere(&mut rng).map(|x| x * magnitude);
+            plan.push(PlannedSegment {
+                motion: segment.motion,
+                duration,
+                parameters: MotionConfig {
+                    axis,
+                    direction: [heading.cos(), heading.sin(), 0.0],
+                    speed,
+                    angular_rate,
+                    acceleration,
+                    ..self.motion_parameters.clone()
+                },
+            });
+        }
+        Ok(plan)
+    }
+
+    /// The fixed chain: the configured durations, `motion_parameters` for every segment.
+    fn fixed_plan(&self) -> Vec<PlannedSegment> {
+        self.segments
+            .iter()
+            .map(|s| PlannedSegment {
+                motion: s.motion,
+                duration: s.duration,
+                parameters: self.motion_parameters.clone(),
+            })
+            .collect()
+    }
 }
 
 impl Default for ChainConfig {
     /// The chain: random, one-axis rotation, circular planar, straight line, constant rate
-    /// with acceleration, random again; 10 s each, 0.5 s transitions, 1 ms steps.
+    /// with acceleration, random again; 10 s each, 0.5 s transitions, 1 ms steps, fixed.
     fn default() -> Self {
         let segment = |motion| ChainSegment {
             motion,
@@ -74,6 +217,8 @@ impl Default for ChainConfig {
             .to_vec(),
             blend_s: 0.5,
             step_s: 1e-3,
+            randomize: false,
+            ranges: ChainRanges::default(),
             motion_parameters: MotionConfig::default(),
         }
     }
@@ -87,6 +232,9 @@ pub enum ChainError {
     /// A length that must be a positive finite number is not (`field`: `blend_s`, `step_s`,
     /// `segments[i].duration`).
     NotPositive { field: String, value: f64 },
+    /// A range of the randomized chain is not `0 < low <= high`, both finite (`field`:
+    /// `ranges.<name>`).
+    BadRange { field: String, range: [f64; 2] },
     /// A segment's primitive cannot be built.
     Motion(MotionConfigError),
 }
@@ -101,6 +249,11 @@ impl fmt::Display for ChainError {
                     "chain parameter `{field}` must be a positive finite number, got {value}"
                 )
             }
+            Self::BadRange { field, range } => write!(
+                f,
+                "chain parameter `{field}` must be [low, high] with 0 < low <= high, got [{}, {}]",
+                range[0], range[1]
+            ),
             Self::Motion(e) => e.fmt(f),
         }
     }
@@ -213,6 +366,7 @@ struct Node {
 
 /// The chained trajectory on `[0, end()]` (module doc); queries outside are clamped to it.
 pub struct ChainedTrajectory {
+    plan: Vec<PlannedSegment>,
     laws: Laws,
     nodes: Vec<Node>,
     step: f64,
@@ -220,8 +374,20 @@ pub struct ChainedTrajectory {
 }
 
 impl ChainedTrajectory {
-    /// Builds and integrates the chain of `config`.
+    /// Builds and integrates the fixed chain of `config` (its `segments` and `motion_parameters`;
+    /// `randomize` is ignored: [`Self::for_seed`] honours it).
     pub fn new(config: &ChainConfig) -> Result<Self, ChainError> {
+        Self::from_plan(config, config.fixed_plan())
+    }
+
+    /// Builds and integrates the chain of `config` for `seed` ([`ChainConfig::plan`]): the fixed
+    /// chain when `randomize` is off.
+    pub fn for_seed(config: &ChainConfig, seed: u64) -> Result<Self, ChainError> {
+        Self::from_plan(config, config.plan(seed)?)
+    }
+
+    /// Builds `plan` with the transitions and step of `config`.
+    fn from_plan(config: &ChainConfig, plan: Vec<PlannedSegment>) -> Result<Self, ChainError> {
         let positive = |field: String, value: f64| {
             if value.is_finite() && value > 0.0 {
                 Ok(())
@@ -229,18 +395,17 @@ impl ChainedTrajectory {
                 Err(ChainError::NotPositive { field, value })
             }
         };
-        if config.segments.is_empty() {
+        if plan.is_empty() {
             return Err(ChainError::Empty);
         }
         positive("blend_s".into(), config.blend_s)?;
         positive("step_s".into(), config.step_s)?;
         let mut pieces = Vec::new();
         let mut start = 0.0;
-        for (i, segment) in config.segments.iter().enumerate() {
+        for (i, segment) in plan.iter().enumerate() {
             positive(format!("segments[{i}].duration"), segment.duration)?;
-            let primitive =
-                build_motion(segment.motion, &config.motion_parameters, segment.duration)
-                    .map_err(ChainError::Motion)?;
+            let primitive = build_motion(segment.motion, &segment.parameters, segment.duration)
+                .map_err(ChainError::Motion)?;
             let end = start + segment.duration;
             pieces.push(Piece {
                 motion: segment.motion,
@@ -258,6 +423,7 @@ impl ChainedTrajectory {
             blend: config.blend_s,
         };
         let mut chain = Self {
+            plan,
             laws,
             nodes: vec![Node {
                 r_gi: first.r_ig.inverse(),
@@ -275,6 +441,11 @@ impl ChainedTrajectory {
     /// The primitive at `t`, `None` inside a transition.
     pub fn label(&self, t: f64) -> Option<Motion> {
         self.laws.locate(t).ok().map(|i| self.laws.pieces[i].motion)
+    }
+
+    /// Every segment as built (primitive, length, parameters), in order.
+    pub fn plan(&self) -> &[PlannedSegment] {
+        &self.plan
     }
 
     /// Every segment as `(motion, start, end)` (s).
@@ -382,7 +553,8 @@ mod tests {
     use super::*;
     use crate::trajectory::testing::assert_derivatives;
 
-    fn chain() -> ChainedTrajectory {
+    /// The order with a static segment inserted, segments shortened to at most 4 s.
+    fn config() -> ChainConfig {
         let mut config = ChainConfig::default();
         config.segments.insert(
             3,
@@ -394,72 +566,138 @@ mod tests {
         for s in &mut config.segments {
             s.duration = s.duration.min(4.0);
         }
-        ChainedTrajectory::new(&config).expect("the chain builds")
+        config.ranges.duration_s = [3.0, 4.0];
+        config
+    }
+
+    /// The fixed chain of [`config`], then its randomized chains for three seeds.
+    fn chains() -> Vec<ChainedTrajectory> {
+        let fixed = ChainedTrajectory::new(&config()).expect("the chain builds");
+        let random = ChainConfig {
+            randomize: true,
+            ..config()
+        };
+        let seeded = [1, 2, 3].map(|seed| ChainedTrajectory::for_seed(&random, seed).unwrap());
+        std::iter::once(fixed).chain(seeded).collect()
     }
 
     #[test]
     fn derivatives_and_state_are_continuous_across_every_seam() {
-        let chain = chain();
-        let segments = chain.segments();
-        for pair in segments.windows(2) {
-            let (seam_a, seam_b) = (pair[0].2, pair[1].1);
-            for t in [seam_a, 0.5 * (seam_a + seam_b), seam_b] {
-                // Inside grid cells: across a node `a_G` has a kink (linear per cell), which central
-                // differences astride it would see as an error of `h_fd * jump(jerk) / 4`.
-                // The orientation follows `w_I` to second order per cell: 1e-4 relative.
-                for dt in [-1.37e-3, 0.37e-3, 1.37e-3] {
-                    assert_derivatives(&chain, t + dt, 1e-5, 1e-4, "chain");
+        // The randomized chains' faster rates and larger axis changes: above 1e-4 (1.03e-4 for
+        // seed 1), where `w_I` fades out into `static` below the 1e-3 floor of the relative
+        // errors (an absolute error of 1e-7 rad/s).
+        for (i, chain) in chains().into_iter().enumerate() {
+            let tolerance = if i == 0 { 1e-4 } else { 1e-3 };
+            let segments = chain.segments();
+            for pair in segments.windows(2) {
+                let (seam_a, seam_b) = (pair[0].2, pair[1].1);
+                for t in [seam_a, 0.5 * (seam_a + seam_b), seam_b] {
+                    // Inside grid cells: across a node `a_G` has a kink (linear per cell), which
+                    // central differences astride it would see as an error of
+                    // `h_fd * jump(jerk) / 4`. The orientation follows `w_I` to second order per
+                    // cell: 1e-4 relative.
+                    for dt in [-1.37e-3, 0.37e-3, 1.37e-3] {
+                        assert_derivatives(&chain, t + dt, 1e-5, tolerance, "chain");
+                    }
+                    // 2 us apart the state moves by at most its rate (a <= 4 m/s^2, jerk <= 25
+                    // m/s^3) times 2 us.
+                    let (a, b) = (chain.kinematics(t - 1e-6), chain.kinematics(t + 1e-6));
+                    assert!((b.p_gi - a.p_gi).norm() < 1e-5, "p jumps at {t}");
+                    assert!((b.v_gi - a.v_gi).norm() < 1e-4, "v jumps at {t}");
+                    assert!((b.a_gi - a.a_gi).norm() < 1e-3, "a jumps at {t}");
+                    assert!((b.w_i - a.w_i).norm() < 1e-5, "w jumps at {t}");
+                    let turn = crate::geometry::log_so3(&(a.r_ig * b.r_ig.inverse())).norm();
+                    assert!(turn < 1e-5, "R jumps at {t}: {turn:e}, w {:?}", a.w_i);
                 }
-                // 2 us apart the state moves by at most its rate (a <= 4 m/s^2, jerk <= 25 m/s^3) times 2 us.
-                let (a, b) = (chain.kinematics(t - 1e-6), chain.kinematics(t + 1e-6));
-                assert!((b.p_gi - a.p_gi).norm() < 1e-5, "p jumps at {t}");
-                assert!((b.v_gi - a.v_gi).norm() < 1e-4, "v jumps at {t}");
-                assert!((b.a_gi - a.a_gi).norm() < 1e-3, "a jumps at {t}");
-                assert!((b.w_i - a.w_i).norm() < 1e-5, "w jumps at {t}");
-                let turn = crate::geometry::log_so3(&(a.r_ig * b.r_ig.inverse())).norm();
-                assert!(turn < 1e-5, "R jumps at {t}: {turn:e}, w {:?}", a.w_i);
             }
         }
     }
 
     #[test]
     fn labels_and_segments_follow_their_primitives() {
-        let chain = chain();
-        let config = MotionConfig::default();
-        for (motion, start, end) in chain.segments() {
-            let mid = 0.5 * (start + end);
-            assert_eq!(chain.label(mid), Some(motion));
-            if end < chain.end() {
-                assert_eq!(
-                    chain.label(end + 0.25),
-                    None,
-                    "a transition follows {motion}"
-                );
-            }
-            let ks: Vec<Kinematics> = (0..=20)
-                .map(|i| chain.kinematics(start + (end - start) * f64::from(i) / 20.0))
-                .collect();
-            for k in &ks {
-                let v_i = k.r_ig * k.v_gi;
-                let v_i0 = ks[0].r_ig * ks[0].v_gi;
-                match motion {
-                    Motion::Static => assert!(k.v_gi.norm() < 1e-9 && k.w_i.norm() == 0.0),
-                    Motion::StraightLine => {
-                        assert!((k.v_gi.norm() - config.speed).abs() < 1e-9);
-                        assert!((k.v_gi - ks[0].v_gi).norm() < 1e-9 && k.w_i.norm() == 0.0);
+        for chain in chains() {
+            let segments = chain.segments();
+            for (&(motion, start, end), planned) in segments.iter().zip(chain.plan()) {
+                assert_eq!(planned.motion, motion);
+                let config = &planned.parameters;
+                let axis = Vec3::from(config.axis).normalize();
+                let mid = 0.5 * (start + end);
+                assert_eq!(chain.label(mid), Some(motion));
+                if end < chain.end() {
+                    assert_eq!(
+                        chain.label(end + 0.25),
+                        None,
+                        "a transition follows {motion}"
+                    );
+                }
+                let ks: Vec<Kinematics> = (0..=20)
+                    .map(|i| chain.kinematics(start + (end - start) * f64::from(i) / 20.0))
+                    .collect();
+                for k in &ks {
+                    let v_i = k.r_ig * k.v_gi;
+                    let v_i0 = ks[0].r_ig * ks[0].v_gi;
+                    match motion {
+                        Motion::Static => assert!(k.v_gi.norm() < 1e-9 && k.w_i.norm() == 0.0),
+                        Motion::StraightLine => {
+                            assert!((k.v_gi.norm() - config.speed).abs() < 1e-9);
+                            assert!((k.v_gi - ks[0].v_gi).norm() < 1e-9 && k.w_i.norm() == 0.0);
+                        }
+                        Motion::CircularPlanar => {
+                            assert!((v_i - v_i0).norm() < 1e-6, "v_I drifts: {v_i:?} {v_i0:?}");
+                            assert!((k.w_i - axis * config.angular_rate).norm() < 1e-12);
+                        }
+                        Motion::ConstantRateAccel => {
+                            assert!((k.a_gi - Vec3::from(config.acceleration)).norm() < 1e-9);
+                            assert!((k.w_i - axis * config.angular_rate).norm() < 1e-12);
+                        }
+                        Motion::OneAxisRotation => {
+                            assert!(k.w_i.cross(&axis).norm() < 1e-12 && k.w_i.dot(&axis) > 0.0);
+                        }
+                        _ => {}
                     }
-                    Motion::CircularPlanar => {
-                        assert!((v_i - v_i0).norm() < 1e-6, "v_I drifts: {v_i:?} {v_i0:?}");
-                        assert!((k.w_i - Vec3::y() * config.angular_rate).norm() < 1e-12);
-                    }
-                    Motion::ConstantRateAccel => {
-                        assert!((k.a_gi - Vec3::from(config.acceleration)).norm() < 1e-9);
-                    }
-                    Motion::OneAxisRotation => assert!(k.w_i.cross(&Vec3::y()).norm() < 1e-12),
-                    _ => {}
                 }
             }
         }
+    }
+
+    #[test]
+    fn a_seed_gives_one_chain_and_seeds_differ() {
+        let random = ChainConfig {
+            randomize: true,
+            ..config()
+        };
+        let (a, b) = (
+            ChainedTrajectory::for_seed(&random, 7).unwrap(),
+            ChainedTrajectory::for_seed(&random, 7).unwrap(),
+        );
+        assert_eq!(a.plan(), b.plan());
+        assert_eq!(a.segments(), b.segments());
+        for t in [0.3, 7.7, a.end()] {
+            assert_eq!(a.kinematics(t), b.kinematics(t));
+        }
+        let other = ChainedTrajectory::for_seed(&random, 8).unwrap();
+        let ranges = ChainRanges::default();
+        for (x, y) in a.plan().iter().zip(other.plan()) {
+            let (kx, ky) = (Vec3::from(x.parameters.axis), Vec3::from(y.parameters.axis));
+            assert!((kx.norm() - 1.0).abs() < 1e-12, "a unit axis");
+            assert!(kx.angle(&ky) > 1e-3, "seeds 7 and 8 draw the same axis");
+            assert!((3.0..=4.0).contains(&x.duration));
+            let p = &x.parameters;
+            assert!(
+                p.angular_rate >= ranges.angular_rate[0]
+                    && p.angular_rate <= ranges.angular_rate[1]
+            );
+            assert!(p.speed >= ranges.speed[0] && p.speed <= ranges.speed[1]);
+            let a = Vec3::from(p.acceleration).norm();
+            assert!(a >= ranges.acceleration[0] && a <= ranges.acceleration[1]);
+            assert!(p.direction[2] == 0.0 && (Vec3::from(p.direction).norm() - 1.0).abs() < 1e-12);
+        }
+        // Without `randomize` every seed gives the fixed chain.
+        let fixed = ChainedTrajectory::for_seed(&config(), 7).unwrap();
+        assert_eq!(
+            fixed.plan(),
+            ChainedTrajectory::new(&config()).unwrap().plan()
+        );
     }
 
     #[test]
@@ -482,6 +720,14 @@ mod tests {
         let text = "blend_s = 0.25\nsegments = [{ motion = \"static\", duration = 2.0 }]\n";
         let parsed: ChainConfig = toml::from_str(text).unwrap();
         assert_eq!(parsed.segments.len(), 1);
+        assert!(!parsed.randomize);
+        let text = "randomize = true\n[ranges]\nspeed = [1.0, 0.5]\n";
+        let parsed: ChainConfig = toml::from_str(text).unwrap();
+        let err = ChainedTrajectory::for_seed(&parsed, 1).err().unwrap();
+        assert_eq!(
+            err.to_string(),
+            "chain parameter `ranges.speed` must be [low, high] with 0 < low <= high, got [1, 0.5]"
+        );
         assert!(toml::from_str::<ChainConfig>("blend = 1.0").is_err());
     }
 }

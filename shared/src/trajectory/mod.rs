@@ -7,6 +7,7 @@
 //! - [`read_tum`] / [`load_tum_trajectory`] (`tum.rs`): validated TUM files, fitted by a
 //!   [`SplineTrajectory`] (`bspline.rs`).
 //! - [`ChainedTrajectory`] (`chained.rs`): primitives chained with smooth transitions, labelled.
+//! - [`window_truth`]: the most specific primitive the chain's true motion satisfies over a window.
 //! - `rotation.rs`: the rates of products of exponentials, shared by both.
 
 mod analytic;
@@ -18,10 +19,14 @@ mod signal;
 #[cfg(test)]
 mod testing;
 mod tum;
+pub mod window_truth;
 
 pub use analytic::AnalyticTrajectory;
 pub use bspline::{SplineError, SplineTrajectory};
-pub use chained::{ChainConfig, ChainError, ChainSegment, ChainedTrajectory};
+pub use chained::{
+    ChainConfig, ChainError, ChainRanges, ChainSegment, ChainedTrajectory, PlannedSegment,
+    CHAIN_STREAM,
+};
 pub use motions::{build_motion, Motion, MotionConfig, MotionConfigError, UnknownMotion};
 pub use tum::{
     load_tum_trajectory, parse_tum, read_tum, PoseSample, TrajectoryLoadError, TumError,

@@ -327,12 +327,7 @@ impl Frame {
         // A pi turn about x covers the one case `rotation_between` rejects, k = -e_z.
         let r0_gi = Rot3::rotation_between(&k, &Vec3::z())
             .unwrap_or_else(|| Rot3::from_axis_angle(&Vec3::x_axis(), PI));
-        let helper = if k.z.abs() < 0.9 {
-            Vec3::z()
-        } else {
-            Vec3::x()
-        };
-        let e = k.cross(&helper).normalize();
+        let e = second_axis(&k);
         Ok(Self {
             k,
             e,
@@ -431,6 +426,17 @@ impl Frame {
         ];
         Ok(Signal::starting_at(p0, waves))
     }
+}
+
+/// The second axis `e` of the rotating motions for the unit axis `k`: `k x z` normalized, or
+/// `k x x` when `k` is within 26 deg of `z`.
+pub(super) fn second_axis(k: &Vec3) -> Vec3 {
+    let helper = if k.z.abs() < 0.9 {
+        Vec3::z()
+    } else {
+        Vec3::x()
+    };
+    k.cross(&helper).normalize()
 }
 
 fn smooth_joint(axis: Vec3, angle: Signal<f64>) -> Joint {
