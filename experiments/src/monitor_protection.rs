@@ -1,13 +1,19 @@
 //! Protection on the chained scenario (issue #8, second Show point): per seed, both estimators run
-//! over the chained sequence with the information detector on (`[monitor] detect`), protection
-//! off and on, and every degenerate segment records the calibration error at its start and end.
+//! over the chained sequence with the information detector on (`[monitor] detect`) in three
+//! configurations ([`PROTECTIONS`]): protection off, holding the information detector's flags
+//! (`hold = "information"`), and holding the directions of the estimator's own motion classifier
+//! (`hold = "motion"`); every degenerate segment records the calibration error at its start and
+//! end.
 //!
-//! Per (segment, block) cell, the block's error is the norm `|e_b|` (rotation deg, translation m,
-//! `|t_d|` s) of the estimate of the first sample at or after the segment's start and of the last
-//! sample at or before its end (transitions excluded); the *flagged* cell is `|u^T e|` along the
-//! run's most weakly informed flagged direction `u` of the segment (smallest
-//! `information / prior_information` among its flags; no cell when nothing was flagged). A cell
-//! meets the target when `end <= 1.1 start` ([`TOLERANCE`], the issue's 10%).
+//! Per (segment, block): the error norm `|e_b|` (rotation deg, translation m, `|t_d|` s) at the
+//! first sample at or after the segment's start and at the last at or before its end (transitions
+//! excluded); the *held-direction* error `|U_b^T e_b|`, `U_b` the unit directions of the block the
+//! segment's class cannot support ([`unsupported_directions`] with the chain's axis and the true
+//! `R_CI`: the same `U_b` for every configuration), also at the first sample after the first
+//! settled window (`start + window_s`, when the classifier has had a whole window of the segment);
+//! and for every block the change `|e_b(end) - e_b(start)|` over the block's RMS 1-sigma of the
+//! estimator at the start. A cell meets the target when `end <= 1.1 start` ([`TOLERANCE`], the
+//! issue's 10%).
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -17,10 +23,12 @@ use std::path::Path;
 
 use vicalib_filter::{run_msckf_with_flags, MsckfConfig};
 use vicalib_shared::dataset::Dataset;
-use vicalib_shared::estimate::{evaluate, SampleError};
+use vicalib_shared::estimate::{evaluate, EstimateSample, SampleError};
+use vicalib_shared::geometry::{Rot3, Vec3};
 use vicalib_shared::monitor::information::{
-    CalibrationBlock, InformationFlag, InformationMonitorConfig,
+    CalibrationBlock, FlagSource, Hold, InformationFlag, InformationMonitorConfig,
 };
+use vicalib_shared::monitor::{unsupported_directions, Classification, MotionMonitorConfig};
 use vicalib_shared::trajectory::{ChainedTrajectory, Motion};
 use vicalib_smoother::{run_smoother_detailed, SmootherConfig};
 
@@ -33,24 +41,34 @@ pub const TOLERANCE: f64 = 1.1;
 /// The estimators compared.
 pub const ESTIMATORS: [&str; 2] = ["msckf", "smoother"];
 
-/// Column names of the cells: the three blocks, then the flagged direction.
-pub const CELLS: [&str; 4] = ["rotation", "translation", "time offset", "flagged"];
+/// The configurations: protection off, holding the information flags, holding the motion's.
+pub const PROTECTIONS: [&str; 3] = ["off", "information", "motion"];
+
+/// Column names of the blocks.
+pub const BLOCKS: [&str; 3] = ["rotation", "translation", "time offset"];
 
 /// Errors at a degenerate segment's start and end in one run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SegmentRecord {
     pub seed: u64,
     pub estimator: String,
-    pub protect: bool,
+    /// One of [`PROTECTIONS`].
+    pub protection: String,
     /// The segment's class.
     pub class: String,
     pub start_t: f64,
     pub end_t: f64,
-    /// `[rotation deg, translation m, |t_d| s, along the flagged direction (unit of its block)]`;
-    /// the last is `None` when nothing was flagged in the segment.
-    pub start: [Option<f64>; 4],
-    pub end: [Option<f64>; 4],
-    /// The block of the flagged direction.
+    /// `|e_b|` per block `[rotation deg, translation m, |t_d| s]`.
+    pub start: [f64; 3],
+    pub end: [f64; 3],
+    /// `|U_b^T e_b|` along the class's unsupported directions of each block at the start, after
+    /// the first settled window, and at the end; `None` for a block the class fully supports.
+    pub held_start: [Option<f64>; 3],
+    pub held_settled: [Option<f64>; 3],
+    pub held_end: [Option<f64>; 3],
+    /// `|e_b(end) - e_b(start)|` over the estimator's RMS 1-sigma of the block at the start.
+    pub moved_sigmas: [f64; 3],
+    /// The block of the information detector's weakest flag in the segment.
     pub flagged_block: Option<String>,
 }
 
@@ -73,61 +91,126 @@ fn norm(x: &[f64]) -> f64 {
     x.iter().map(|v| v * v).sum::<f64>().sqrt()
 }
 
-/// The record of one segment `[start_t, end_t]` from a run's sample errors and flags.
+/// The RMS 1-sigma of each block of a sample, in the units of [`block_vectors`].
+fn block_sigmas(s: &EstimateSample) -> [f64; 3] {
+    let sigma = s.calibration_sigma();
+    CalibrationBlock::ALL.map(|b| {
+        let r = b.range();
+        let n = r.len() as f64;
+        let rms = (r.map(|i| sigma[i] * sigma[i]).sum::<f64>() / n).sqrt();
+        if b == CalibrationBlock::Rotation {
+            rms.to_degrees()
+        } else {
+            rms
+        }
+    })
+}
+
+/// The unit directions of each block that `class` (about `axis` in {I}) cannot support, in the
+/// block's frame with the true `r_ci`.
+pub fn held_directions(
+    class: Motion,
+    axis: Vec3,
+    global_pose: bool,
+    r_ci: &Rot3,
+) -> [Vec<Vec<f64>>; 3] {
+    let class = Classification {
+        motion: class,
+        axis: Some(axis),
+    };
+    let dirs = unsupported_directions(&class, global_pose, r_ci);
+    CalibrationBlock::ALL.map(|b| {
+        dirs.iter()
+            .filter(|d| d.block == b)
+            .map(|d| d.direction.as_slice()[..b.range().len()].to_vec())
+            .collect()
+    })
+}
+
+/// `|U^T e|` for the unit directions `u` (orthonormal), `None` without any.
+fn along(u: &[Vec<f64>], e: &[f64]) -> Option<f64> {
+    (!u.is_empty()).then(|| {
+        let dots: Vec<f64> = u
+            .iter()
+            .map(|d| d.iter().zip(e).map(|(a, b)| a * b).sum())
+            .collect();
+        norm(&dots)
+    })
+}
+
+/// What a segment record is measured from: the run's sample errors, its estimates (for the
+/// sigmas), its flags, the held directions of the segment's class and the classifier's window.
+pub struct RunView<'a> {
+    pub errors: &'a [SampleError],
+    pub samples: &'a [EstimateSample],
+    pub flags: &'a [InformationFlag],
+    pub held: &'a [Vec<Vec<f64>>; 3],
+    pub window_s: f64,
+}
+
+/// The record of one segment `[start_t, end_t]` of one run.
 pub fn segment_record(
-    (seed, estimator, protect): (u64, &str, bool),
+    (seed, estimator, protection): (u64, &str, &str),
     (class, start_t, end_t): (Motion, f64, f64),
-    errors: &[SampleError],
-    flags: &[InformationFlag],
+    run: &RunView<'_>,
 ) -> Option<SegmentRecord> {
-    let first = errors.iter().find(|e| e.t >= start_t)?;
-    let last = errors.iter().rev().find(|e| e.t <= end_t)?;
-    let weakest = flags
+    let at = |t: f64| run.errors.iter().find(|e| e.t >= t);
+    let first = at(start_t)?;
+    let settled = at(start_t + run.window_s)?;
+    let last = run.errors.iter().rev().find(|e| e.t <= end_t)?;
+    let sigma = run
+        .samples
         .iter()
-        .filter(|f| f.t >= start_t && f.t <= end_t)
+        .find(|s| s.t == first.t)
+        .map_or([f64::NAN; 3], block_sigmas);
+    let weakest = run
+        .flags
+        .iter()
+        .filter(|f| f.source == FlagSource::Information && f.t >= start_t && f.t <= end_t)
         .min_by(|a, b| {
             let r = |f: &InformationFlag| f.information / f.prior_information;
             r(a).total_cmp(&r(b))
         });
-    let cells = |e: &SampleError| {
-        let v = block_vectors(e);
-        let along = weakest.map(|f| {
-            let b = CalibrationBlock::ALL
-                .iter()
-                .position(|b| *b == f.block)
-                .unwrap_or(0);
-            v[b].iter()
-                .zip(f.direction)
-                .map(|(x, u)| x * u)
-                .sum::<f64>()
-                .abs()
-        });
-        [
-            Some(norm(&v[0])),
-            Some(norm(&v[1])),
-            Some(norm(&v[2])),
-            along,
-        ]
-    };
+    let (v0, v1, vs) = (
+        block_vectors(first),
+        block_vectors(last),
+        block_vectors(settled),
+    );
+    let held = |v: &[Vec<f64>; 3]| [0, 1, 2].map(|b| along(&run.held[b], &v[b]));
+    let moved = [0, 1, 2].map(|b| {
+        let d: Vec<f64> = v1[b].iter().zip(&v0[b]).map(|(a, c)| a - c).collect();
+        norm(&d) / sigma[b]
+    });
     Some(SegmentRecord {
         seed,
         estimator: estimator.to_string(),
-        protect,
+        protection: protection.to_string(),
         class: class.name().to_string(),
         start_t,
         end_t,
-        start: cells(first),
-        end: cells(last),
+        start: [0, 1, 2].map(|b| norm(&v0[b])),
+        end: [0, 1, 2].map(|b| norm(&v1[b])),
+        held_start: held(&v0),
+        held_settled: held(&vs),
+        held_end: held(&v1),
+        moved_sigmas: moved,
         flagged_block: weakest.map(|f| f.block.name().to_string()),
     })
 }
 
-/// The information monitor of both runs: detection on, protection as asked, the reference the
-/// dataset's own prior (`sensor.toml`, the simulator's default).
-fn monitor(protect: bool) -> InformationMonitorConfig {
+/// The monitor of a run: detection on, protection as `protection` says ([`PROTECTIONS`]), the
+/// reference the dataset's own prior (`sensor.toml`, the simulator's default), the estimator's
+/// classifier with the scenario's settings.
+fn monitor(protection: &str, motion: MotionMonitorConfig) -> InformationMonitorConfig {
     InformationMonitorConfig {
         detect: true,
-        protect,
+        protect: protection != "off",
+        hold: if protection == "motion" {
+            Hold::Motion
+        } else {
+            Hold::Information
+        },
+        motion,
         ..InformationMonitorConfig::default()
     }
 }
@@ -135,21 +218,22 @@ fn monitor(protect: bool) -> InformationMonitorConfig {
 /// Runs `estimator` on `data` and records its errors and degenerate segments.
 pub fn run_protection(
     data: &Dataset,
-    chain: &ChainedTrajectory,
-    (seed, estimator, protect): (u64, &str, bool),
+    (chain, scenario): (&ChainedTrajectory, &MonitorScenario),
+    (seed, estimator, protection): (u64, &str, &str),
 ) -> Result<ProtectionRun, String> {
     let fail = |e: &dyn std::fmt::Display| format!("seed {seed}, {estimator}: {e}");
+    let monitor = monitor(protection, scenario.monitor);
     let (history, flags) = match estimator {
         "msckf" => {
             let config = MsckfConfig {
-                monitor: monitor(protect),
+                monitor,
                 ..MsckfConfig::default()
             };
             run_msckf_with_flags(data, &config, |_, _| {}).map_err(|e| fail(&e))?
         }
         _ => {
             let config = SmootherConfig {
-                monitor: monitor(protect),
+                monitor,
                 ..SmootherConfig::default()
             };
             let run = run_smoother_detailed(data, &config).map_err(|e| fail(&e))?;
@@ -171,105 +255,200 @@ pub fn run_protection(
             (e.t, [norm(&v[0]), norm(&v[1]), norm(&v[2])])
         })
         .collect();
+    let axis = Vec3::from(scenario.chain.motion_parameters.axis).normalize();
+    let global_pose = data.sensor.global_pose.is_some();
     let segments = chain
         .segments()
         .into_iter()
         .filter(|(m, _, _)| is_degenerate(*m))
-        .filter_map(|s| segment_record((seed, estimator, protect), s, &evaluation.samples, &flags))
+        .filter_map(|s| {
+            let held = held_directions(s.0, axis, global_pose, &truth.r_ci);
+            let view = RunView {
+                errors: &evaluation.samples,
+                samples: &history.samples,
+                flags: &flags,
+                held: &held,
+                window_s: scenario.monitor.window_s,
+            };
+            segment_record((seed, estimator, protection), s, &view)
+        })
         .collect();
     Ok(ProtectionRun { errors, segments })
 }
 
-/// Whether a cell meets the target; `None` without a value.
-fn meets(start: Option<f64>, end: Option<f64>) -> Option<bool> {
-    Some(end? <= TOLERANCE * start?)
-}
-
-/// `(met, cells)` per (estimator, protect) and column of [`CELLS`].
-pub type Fractions = BTreeMap<(String, bool), [(usize, usize); 4]>;
+/// `(met, cells)` per (estimator, protection): the three blocks' norms, the held directions
+/// from the start, the held directions from the first settled window.
+pub type Fractions = BTreeMap<(String, String), [(usize, usize); 5]>;
 
 /// Counts the cells meeting the target.
 pub fn fractions(records: &[SegmentRecord]) -> Fractions {
     let mut out = Fractions::new();
     for r in records {
-        let row = out.entry((r.estimator.clone(), r.protect)).or_default();
-        for (k, cell) in row.iter_mut().enumerate() {
-            if let Some(ok) = meets(r.start[k], r.end[k]) {
-                cell.0 += usize::from(ok);
-                cell.1 += 1;
+        let row = out
+            .entry((r.estimator.clone(), r.protection.clone()))
+            .or_default();
+        let mut count = |k: usize, start: f64, end: f64| {
+            row[k].0 += usize::from(end <= TOLERANCE * start);
+            row[k].1 += 1;
+        };
+        for b in 0..3 {
+            count(b, r.start[b], r.end[b]);
+            if let (Some(s), Some(m), Some(e)) = (r.held_start[b], r.held_settled[b], r.held_end[b])
+            {
+                count(3, s, e);
+                count(4, m, e);
             }
         }
     }
     out
 }
 
-/// The tables: the fraction of cells meeting the target; per class and cell the mean end/start
-/// ratio over the seeds, without / with protection; the convergence of the first segment.
-pub fn protection_markdown(records: &[SegmentRecord], converged: &[ConvergenceRow]) -> String {
-    let mut md = format!(
-        "Cells meeting `end <= {TOLERANCE} x start`, over the degenerate segments of every seed (met / cells):\n\n\
-         | estimator | protection | rotation | translation | time offset | all blocks | flagged direction |\n|---|---|---|---|---|---|---|\n"
-    );
-    for ((estimator, protect), row) in fractions(records) {
-        let cell = |(met, n): (usize, usize)| {
-            if n == 0 {
-                "-".to_string()
-            } else {
-                format!("{met}/{n} ({:.2})", met as f64 / n as f64)
-            }
-        };
-        let all = (0..3).fold((0, 0), |(m, n), k| (m + row[k].0, n + row[k].1));
-        let _ = writeln!(
-            md,
-            "| {estimator} | {} | {} | {} | {} | {} | {} |",
-            if protect { "on" } else { "off" },
-            cell(row[0]),
-            cell(row[1]),
-            cell(row[2]),
-            cell(all),
-            cell(row[3])
-        );
+/// `met/n (fraction)`, `-` without cells.
+fn cell((met, n): (usize, usize)) -> String {
+    if n == 0 {
+        "-".to_string()
+    } else {
+        format!("{met}/{n} ({:.2})", met as f64 / n as f64)
     }
-    md.push_str(
-        "\nMean end/start ratio over the seeds, protection off / on (largest over the seeds in brackets):\n\n\
-         | estimator | segment | rotation | translation | time offset | flagged direction | flagged block (on) |\n|---|---|---|---|---|---|---|\n",
-    );
-    // In chain order: by the segment's start in whole milliseconds.
+}
+
+/// `mean [largest]` of `values`, `-` without any.
+fn mean_max(values: &[f64]) -> String {
+    if values.is_empty() {
+        return "-".to_string();
+    }
+    let mean = values.iter().sum::<f64>() / values.len() as f64;
+    let max = values.iter().copied().fold(f64::MIN, f64::max);
+    format!("{mean:.2} [{max:.2}]")
+}
+
+/// The records per (estimator, segment in chain order, class).
+fn by_segment(records: &[SegmentRecord]) -> BTreeMap<(String, i64, String), Vec<&SegmentRecord>> {
     let mut groups: BTreeMap<(String, i64, String), Vec<&SegmentRecord>> = BTreeMap::new();
     for r in records {
+        // In chain order: by the segment's start in whole milliseconds.
         let start_ms = (r.start_t * 1e3).round() as i64;
         groups
             .entry((r.estimator.clone(), start_ms, r.class.clone()))
             .or_default()
             .push(r);
     }
-    for ((estimator, _, class), rs) in groups {
-        let _ = write!(md, "| {estimator} | {class} |");
-        for k in 0..4 {
-            let stat = |protect: bool| {
-                let ratios: Vec<f64> = rs
-                    .iter()
-                    .filter(|r| r.protect == protect)
-                    .filter_map(|r| Some(r.end[k]? / r.start[k]?))
-                    .collect();
-                if ratios.is_empty() {
-                    "-".to_string()
-                } else {
-                    let mean = ratios.iter().sum::<f64>() / ratios.len() as f64;
-                    let max = ratios.iter().copied().fold(f64::MIN, f64::max);
-                    format!("{mean:.2} [{max:.2}]")
-                }
+    groups
+}
+
+/// `f` of the records of one configuration.
+fn of(
+    rs: &[&SegmentRecord],
+    protection: &str,
+    f: impl Fn(&SegmentRecord) -> Option<f64>,
+) -> Vec<f64> {
+    rs.iter()
+        .filter(|r| r.protection == protection)
+        .filter_map(|r| f(r))
+        .collect()
+}
+
+/// The tables (module docs): cells meeting the target; per segment and held block the ratios of
+/// the held-direction error; per segment and observed block the ratios and the change in sigmas;
+/// the information detector's flagged blocks; the convergence of the first segment.
+pub fn protection_markdown(records: &[SegmentRecord], converged: &[ConvergenceRow]) -> String {
+    let mut md = format!(
+        "Cells meeting `end <= {TOLERANCE} x start`, over the degenerate segments of every seed (met / cells). \
+         *Held directions*: `|U_b^T e_b|` along the class's unsupported directions, from the segment's start \
+         and from its first settled window:\n\n\
+         | estimator | protection | rotation | translation | time offset | all blocks | held directions | held, from settled |\n|---|---|---|---|---|---|---|---|\n"
+    );
+    for estimator in ESTIMATORS {
+        for protection in PROTECTIONS {
+            let key = (estimator.to_string(), protection.to_string());
+            let Some(row) = fractions(records).get(&key).copied() else {
+                continue;
             };
-            let _ = write!(md, " {} / {} |", stat(false), stat(true));
+            let all = (0..3).fold((0, 0), |(m, n), k| (m + row[k].0, n + row[k].1));
+            let _ = writeln!(
+                md,
+                "| {estimator} | {protection} | {} | {} | {} | {} | {} | {} |",
+                cell(row[0]),
+                cell(row[1]),
+                cell(row[2]),
+                cell(all),
+                cell(row[3]),
+                cell(row[4])
+            );
         }
+    }
+    md.push_str(
+        "\nHeld-direction error `|U_b^T e_b|`, mean over the seeds [largest]: end / start, off / information / motion; \
+         end / settled (from the first settled window), off / motion:\n\n\
+         | estimator | segment | block | off | information | motion | off, end / settled | motion, end / settled |\n|---|---|---|---|---|---|---|---|\n",
+    );
+    let groups = by_segment(records);
+    for ((estimator, _, class), rs) in &groups {
+        for (b, block) in BLOCKS.iter().enumerate() {
+            let ratio = |r: &SegmentRecord| Some(r.held_end[b]? / r.held_start[b]?);
+            if of(rs, "off", ratio).is_empty() {
+                continue;
+            }
+            let settled = |r: &SegmentRecord| Some(r.held_end[b]? / r.held_settled[b]?);
+            let _ = writeln!(
+                md,
+                "| {estimator} | {class} | {block} | {} | {} | {} | {} | {} |",
+                mean_max(&of(rs, "off", ratio)),
+                mean_max(&of(rs, "information", ratio)),
+                mean_max(&of(rs, "motion", ratio)),
+                mean_max(&of(rs, "off", settled)),
+                mean_max(&of(rs, "motion", settled))
+            );
+        }
+    }
+    for estimator in ESTIMATORS {
+        let drift = records
+            .iter()
+            .filter(|r| r.estimator == estimator && r.protection == "motion")
+            .flat_map(|r| {
+                (0..3).filter_map(|b| Some((r.held_end[b]? / r.held_settled[b]? - 1.0).abs()))
+            })
+            .fold(0.0, f64::max);
+        let _ = writeln!(
+            md,
+            "\n{estimator}, motion-driven protection: largest `|end / settled - 1|` of the held-direction error: {drift:.1e}."
+        );
+    }
+    md.push_str(
+        "\nBlocks the class observes (no unsupported direction): `|e_b|` end / start, and the change `|e_b(end) - e_b(start)|` \
+         over the estimator's RMS 1-sigma of the block at the start, mean over the seeds [largest]:\n\n\
+         | estimator | segment | block | end / start, off | end / start, motion | change / sigma, off | change / sigma, motion |\n|---|---|---|---|---|---|---|\n",
+    );
+    for ((estimator, _, class), rs) in &groups {
+        for (b, block) in BLOCKS.iter().enumerate() {
+            if rs.iter().any(|r| r.held_start[b].is_some()) {
+                continue;
+            }
+            let ratio = |r: &SegmentRecord| Some(r.end[b] / r.start[b]);
+            let moved = |r: &SegmentRecord| Some(r.moved_sigmas[b]);
+            let _ = writeln!(
+                md,
+                "| {estimator} | {class} | {block} | {} | {} | {} | {} |",
+                mean_max(&of(rs, "off", ratio)),
+                mean_max(&of(rs, "motion", ratio)),
+                mean_max(&of(rs, "off", moved)),
+                mean_max(&of(rs, "motion", moved))
+            );
+        }
+    }
+    md.push_str(
+        "\nThe information detector's weakest flag per segment (protection on its flags), seeds per block:\n\n\
+         | estimator | segment | flagged block |\n|---|---|---|\n",
+    );
+    for ((estimator, _, class), rs) in &groups {
         let mut blocks: BTreeMap<&str, usize> = BTreeMap::new();
-        for r in rs.iter().filter(|r| r.protect) {
+        for r in rs.iter().filter(|r| r.protection == "information") {
             *blocks
                 .entry(r.flagged_block.as_deref().unwrap_or("none"))
                 .or_default() += 1;
         }
         let blocks: Vec<String> = blocks.iter().map(|(b, n)| format!("{b} {n}")).collect();
-        let _ = writeln!(md, " {} |", blocks.join(", "));
+        let _ = writeln!(md, "| {estimator} | {class} | {} |", blocks.join(", "));
     }
     md.push_str(
         "\nConvergence during the first (random) segment, mean over the seeds: error at the first estimate and at the segment's end.\n\n\
@@ -323,8 +502,8 @@ fn convergence(estimator: &str, runs: &[&ProtectionRun], end_t: f64) -> Converge
     row
 }
 
-/// Runs both estimators with protection off and on for every seed (in parallel over the runs;
-/// each run depends only on its seed) and writes `protection.json`, `protection.md` and
+/// Runs both estimators in every configuration for every seed (in parallel over the runs; each
+/// run depends only on its seed) and writes `protection.json`, `protection.md` and
 /// `monitor-protection-{estimator}.svg` (the first seed) into `out`; returns the markdown.
 pub fn run_protection_experiment(
     scenario: &MonitorScenario,
@@ -336,30 +515,30 @@ pub fn run_protection_experiment(
         .par_iter()
         .map(|&seed| simulate_seed(scenario, chain, seed))
         .collect::<Result<Vec<_>, _>>()?;
-    let jobs: Vec<(usize, &str, bool)> = (0..seeds.len())
+    let jobs: Vec<(usize, &str, &str)> = (0..seeds.len())
         .flat_map(|i| {
             ESTIMATORS
                 .into_iter()
-                .flat_map(move |e| [(i, e, false), (i, e, true)])
+                .flat_map(move |e| PROTECTIONS.map(|p| (i, e, p)))
         })
         .collect();
     let runs = jobs
         .par_iter()
-        .map(|&(i, e, p)| run_protection(&datasets[i], chain, (seeds[i], e, p)))
+        .map(|&(i, e, p)| run_protection(&datasets[i], (chain, scenario), (seeds[i], e, p)))
         .collect::<Result<Vec<_>, _>>()?;
     let records: Vec<SegmentRecord> = runs.iter().flat_map(|r| r.segments.clone()).collect();
     let first_end = chain.segments().first().map_or(0.0, |s| s.2);
     let mut converged = Vec::new();
     for estimator in ESTIMATORS {
-        let of = |protect: bool| -> Vec<&ProtectionRun> {
+        let of = |protection: &str| -> Vec<&ProtectionRun> {
             jobs.iter()
                 .zip(&runs)
-                .filter(|((_, e, p), _)| *e == estimator && *p == protect)
+                .filter(|((_, e, p), _)| *e == estimator && *p == protection)
                 .map(|(_, r)| r)
                 .collect()
         };
-        converged.push(convergence(estimator, &of(false), first_end));
-        if let (Some(off), Some(on)) = (of(false).first(), of(true).first()) {
+        converged.push(convergence(estimator, &of("off"), first_end));
+        if let (Some(off), Some(on)) = (of("off").first(), of("motion").first()) {
             let path = out.join(format!("monitor-protection-{estimator}.svg"));
             error_plot(&path, estimator, seeds[0], off, on)?;
         }
@@ -375,7 +554,8 @@ pub fn run_protection_experiment(
     Ok(md)
 }
 
-/// Each block's error over its prior sigma over time, protection off (solid) and on (dashed).
+/// Each block's error over its prior sigma over time, protection off (solid) and motion-driven
+/// (dashed).
 fn error_plot(
     path: &Path,
     estimator: &str,
@@ -390,8 +570,8 @@ fn error_plot(
         prior.sigma_t_d,
     ];
     let mut lines = Vec::new();
-    for (run, dashed, label) in [(off, false, "off"), (on, true, "on")] {
-        for (b, name) in CELLS[..3].iter().enumerate() {
+    for (run, dashed, label) in [(off, false, "off"), (on, true, "motion")] {
+        for (b, name) in BLOCKS.iter().enumerate() {
             lines.push(Line {
                 name: format!("{name}, protection {label}"),
                 points: run
@@ -415,52 +595,69 @@ fn error_plot(
 mod tests {
     use super::*;
 
-    fn record(estimator: &str, protect: bool, start: [f64; 4], end: [f64; 4]) -> SegmentRecord {
+    fn record(protection: &str, start: [f64; 3], end: [f64; 3]) -> SegmentRecord {
         SegmentRecord {
             seed: 1,
-            estimator: estimator.into(),
-            protect,
-            class: "straight-line".into(),
+            estimator: "msckf".into(),
+            protection: protection.into(),
+            class: "one-axis-rotation".into(),
             start_t: 20.5,
             end_t: 30.5,
-            start: start.map(Some),
-            end: end.map(Some),
-            flagged_block: Some("translation".into()),
+            start,
+            end,
+            held_start: [None, Some(start[1]), None],
+            held_settled: [None, Some(2.0 * start[1]), None],
+            held_end: [None, Some(end[1]), None],
+            moved_sigmas: [0.5, 1.0, 2.0],
+            flagged_block: None,
         }
     }
 
     #[test]
-    fn fractions_count_cells_within_ten_percent_and_skip_missing_directions() {
-        let mut no_flag = record("msckf", true, [1.0; 4], [1.2, 1.0, 0.5, 9.0]);
-        no_flag.start[3] = None;
+    fn fractions_count_cells_within_ten_percent_and_only_held_blocks_along_directions() {
         let records = [
-            // 1.1 meets (boundary), 1.11 fails, 0.5 meets, 2.0 fails.
-            record("msckf", true, [1.0, 2.0, 1.0, 1.0], [1.1, 2.22, 0.5, 2.0]),
-            no_flag,
-            record("smoother", false, [1.0; 4], [0.9; 4]),
+            // 1.1 meets (boundary), 1.11 fails, 0.5 meets; held: 1.11 fails from the start, meets
+            // from the settled window (2.0).
+            record("motion", [1.0, 2.0, 1.0], [1.1, 2.22, 0.5]),
+            record("off", [1.0; 3], [0.9; 3]),
         ];
         let f = fractions(&records);
-        assert_eq!(
-            f[&("msckf".to_string(), true)],
-            [(1, 2), (1, 2), (2, 2), (0, 1)]
-        );
-        assert_eq!(f[&("smoother".to_string(), false)], [(1, 1); 4]);
-        assert!(!f.contains_key(&("msckf".to_string(), false)));
+        let motion = f[&("msckf".to_string(), "motion".to_string())];
+        assert_eq!(motion, [(1, 1), (0, 1), (1, 1), (0, 1), (1, 1)]);
+        assert_eq!(f[&("msckf".to_string(), "off".to_string())], [(1, 1); 5]);
         let md = protection_markdown(&records, &[]);
         assert!(
-            md.contains(
-                "| msckf | on | 1/2 (0.50) | 1/2 (0.50) | 2/2 (1.00) | 4/6 (0.67) | 0/1 (0.00) |"
-            ),
+            md.contains("| msckf | motion | 1/1 (1.00) | 0/1 (0.00) | 1/1 (1.00) | 2/3 (0.67) | 0/1 (0.00) | 1/1 (1.00) |"),
             "{md}"
         );
         assert!(
-            md.contains("| msckf | straight-line | - / 1.15 [1.20] |"),
+            md.contains(
+                "| msckf | one-axis-rotation | translation | 0.90 [0.90] | - | 1.11 [1.11] | 0.45 [0.45] | 0.56 [0.56] |"
+            ),
+            "{md}"
+        );
+        assert!(md.contains("msckf, motion-driven protection: largest `|end / settled - 1|` of the held-direction error: 4.4e-1."), "{md}");
+        assert!(
+            md.contains("| msckf | one-axis-rotation | rotation | 0.90 [0.90] | 1.10 [1.10] | 0.50 [0.50] | 0.50 [0.50] |"),
             "{md}"
         );
     }
 
     #[test]
-    fn a_segment_record_takes_the_weakest_flag_and_the_samples_inside_the_segment() {
+    fn the_held_directions_of_a_class_and_the_error_along_them() {
+        let id = Rot3::identity();
+        let held = held_directions(Motion::OneAxisRotation, Vec3::y(), false, &id);
+        assert_eq!(held[1], vec![vec![0.0, 1.0, 0.0]]);
+        assert!(held[0].is_empty() && held[2].is_empty());
+        assert_eq!(along(&held[1], &[3.0, -4.0, 12.0]), Some(4.0));
+        assert_eq!(along(&held[0], &[3.0, -4.0, 12.0]), None);
+        let circle = held_directions(Motion::CircularPlanar, Vec3::y(), false, &id);
+        assert_eq!(circle.each_ref().map(|d| d.len()), [3, 3, 1]);
+        assert_eq!(along(&circle[1], &[3.0, -4.0, 12.0]), Some(13.0));
+    }
+
+    #[test]
+    fn a_segment_record_takes_the_samples_inside_the_segment_and_the_weakest_information_flag() {
         let sample = |t: f64, p: f64| SampleError {
             t,
             orientation: Default::default(),
@@ -473,40 +670,57 @@ mod tests {
         let errors = [
             sample(0.9, 9.0),
             sample(1.0, 1.0),
+            sample(1.5, 3.0),
             sample(2.0, 2.0),
             sample(2.1, 9.0),
         ];
-        let flag = |t, block, direction, information| InformationFlag {
+        let flag = |t, block, source, information| InformationFlag {
             t,
             block,
-            direction,
+            direction: [0.0, 1.0, 0.0],
             information,
             prior_information: 10.0,
+            source,
         };
+        let motion = FlagSource::Motion(Motion::OneAxisRotation);
         let flags = [
-            flag(1.5, CalibrationBlock::Translation, [0.0, 1.0, 0.0], 0.5),
-            flag(1.6, CalibrationBlock::Rotation, [1.0, 0.0, 0.0], 0.8),
-            flag(3.0, CalibrationBlock::TimeOffset, [1.0, 0.0, 0.0], 0.0),
+            flag(
+                1.5,
+                CalibrationBlock::Rotation,
+                FlagSource::Information,
+                0.5,
+            ),
+            flag(1.6, CalibrationBlock::Translation, motion, 0.0),
+            flag(
+                3.0,
+                CalibrationBlock::TimeOffset,
+                FlagSource::Information,
+                0.0,
+            ),
         ];
-        let r = segment_record(
-            (4, "msckf", true),
-            (Motion::OneAxisRotation, 1.0, 2.0),
-            &errors,
-            &flags,
-        )
-        .unwrap();
+        let held = held_directions(Motion::OneAxisRotation, Vec3::y(), false, &Rot3::identity());
+        let view = RunView {
+            errors: &errors,
+            samples: &[],
+            flags: &flags,
+            held: &held,
+            window_s: 0.5,
+        };
+        let span = (Motion::OneAxisRotation, 1.0, 2.0);
+        let r = segment_record((4, "msckf", "motion"), span, &view).unwrap();
         let deg = 0.01f64.to_degrees();
-        assert!((r.start[0].unwrap() - deg).abs() < 1e-12);
-        assert!((r.start[1].unwrap() - 2f64.sqrt()).abs() < 1e-12);
-        assert!((r.end[1].unwrap() - 2.0 * 2f64.sqrt()).abs() < 1e-12);
-        assert_eq!((r.start[2], r.end[3]), (Some(1e-3), Some(2.0)));
-        assert_eq!(r.flagged_block.as_deref(), Some("translation"));
-        let none = segment_record(
-            (4, "msckf", true),
-            (Motion::StraightLine, 1.0, 2.0),
-            &errors,
-            &[],
+        assert!((r.start[0] - deg).abs() < 1e-12);
+        assert!((r.start[1] - 2f64.sqrt()).abs() < 1e-12);
+        assert!((r.end[1] - 2.0 * 2f64.sqrt()).abs() < 1e-12);
+        assert_eq!(r.start[2], 1e-3);
+        // Along IMU y: |-p| at the start (1), after the settled window (1.5 s: 3), at the end (2).
+        assert_eq!(
+            (r.held_start[1], r.held_settled[1], r.held_end[1]),
+            (Some(1.0), Some(3.0), Some(2.0))
         );
-        assert_eq!(none.unwrap().start[3], None);
+        assert_eq!(r.held_start[0], None);
+        // No estimate samples: no sigma.
+        assert!(r.moved_sigmas[1].is_nan());
+        assert_eq!(r.flagged_block.as_deref(), Some("rotation"));
     }
 }

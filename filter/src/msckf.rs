@@ -182,10 +182,11 @@ impl Msckf {
             estimates: Vec::new(),
             stats: FilterStats::default(),
             monitor: config.monitor.is_active().then(|| {
-                InformationMonitor::new(
+                InformationMonitor::for_sensor(
                     config.monitor,
                     config.estimated_blocks(),
-                    &sensor.calibration_initial,
+                    sensor,
+                    sensor.global_pose.is_some() && config.global_pose_update,
                 )
             }),
             screen: ImuScreen::new(config.imu_checks),
@@ -444,6 +445,9 @@ impl Msckf {
         check_health(state)?;
         self.stats.frames += 1;
         self.estimates.push(state.sample(frame.stamp));
+        if let Some(monitor) = self.monitor.as_mut() {
+            monitor.record_state(&self.imu, state.t, &state.imu, &state.calibration.r_ci);
+        }
         self.record(t, change.as_ref());
         Ok(())
     }
@@ -472,6 +476,10 @@ impl Msckf {
         let Some(state) = &self.state else { return };
         let behind = self.imu.partition_point(|s| s.t <= state.t);
         if behind > IMU_PRUNE_AT {
+            // The motion classifier takes its samples before they go.
+            if let Some(monitor) = self.monitor.as_mut() {
+                monitor.feed_imu(&self.imu, state.t);
+            }
             self.imu.drain(..behind - IMU_KEEP_BEHIND);
         }
     }

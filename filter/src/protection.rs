@@ -22,6 +22,12 @@
 //! `P <- (I - K H) P (I - K H)^T + K K^T` (whitened noise), exact for any gain, so `P` stays
 //! symmetric positive definite and `U^T P_cc U` is unchanged.
 //!
+//! **What is held** (`monitor.hold`): the information detector's flags (`information`, the
+//! default), the directions the current motion class cannot support (`motion`: the shared online
+//! classifier [`MotionHold`] over the IMU the filter was fed and its state after each frame, `R_CI`
+//! its current estimate; no ground truth), or both; [`held_flags`] picks them and [`held_basis`]
+//! makes the orthonormal `U`.
+//!
 //! [`information`]: vicalib_shared::monitor::information
 
 use crate::error::FilterError;
@@ -29,13 +35,17 @@ use crate::state::FilterState;
 use crate::state_helper;
 use nalgebra::{DMatrix, DVector};
 use std::collections::VecDeque;
-use vicalib_shared::dataset::CalibrationPrior;
+use vicalib_shared::dataset::{CalibrationPrior, SensorConfig};
 use vicalib_shared::estimate::EstimatedBlocks;
+use vicalib_shared::geometry::Rot3;
+use vicalib_shared::imu::ImuSample;
 use vicalib_shared::monitor::information::{
     held_basis, information_from_covariance, weak_directions, CalibrationBlock, InformationFlag,
     InformationMonitorConfig, ReferenceSigmas, CALIBRATION_DIM,
 };
-use vicalib_shared::state::index;
+use vicalib_shared::monitor::online::{held_flags, MotionHold};
+use vicalib_shared::monitor::StateSample;
+use vicalib_shared::state::{index, ImuState};
 
 /// The calibration covariance `P_cc` (7 x 7) around one update.
 #[derive(Clone, Debug, PartialEq)]
@@ -129,8 +139,10 @@ pub struct InformationMonitor {
     window: VecDeque<Received>,
     /// The flags of the latest verdict.
     current: Vec<InformationFlag>,
-    /// Every flag raised, in time order.
+    /// Every flag raised, in time order (the motion's held directions among them).
     flags: Vec<InformationFlag>,
+    /// The motion classifier, when protection holds the motion's directions.
+    motion: Option<MotionHold>,
 }
 
 impl InformationMonitor {
@@ -147,12 +159,47 @@ impl InformationMonitor {
             window: VecDeque::new(),
             current: Vec::new(),
             flags: Vec::new(),
+            motion: None,
         }
     }
 
-    /// The directions to hold (`7 x k`), when protection is on and something is flagged.
+    /// [`InformationMonitor::new`] with the motion's hold when `config.hold` asks for it, for the
+    /// filter's `sensor` (prior, IMU, camera rate) with its global poses when `global_pose`.
+    pub fn for_sensor(
+        config: InformationMonitorConfig,
+        estimated: EstimatedBlocks,
+        sensor: &SensorConfig,
+        global_pose: bool,
+    ) -> Self {
+        Self {
+            motion: MotionHold::for_estimator(&config, sensor, global_pose, estimated),
+            ..Self::new(config, estimated, &sensor.calibration_initial)
+        }
+    }
+
+    /// The directions to hold (`7 x k`), when protection is on and something is held
+    /// ([`held_flags`]).
     pub fn held(&self) -> Option<DMatrix<f64>> {
-        (self.config.protect && !self.current.is_empty()).then(|| held_basis(&self.current))
+        let motion = self.motion.as_ref().map_or(&[][..], MotionHold::current);
+        let held = held_flags(&self.config, &self.current, motion);
+        (!held.is_empty()).then(|| held_basis(&held))
+    }
+
+    /// Gives the motion classifier the IMU samples of `imu` up to `t` (no-op without it).
+    pub fn feed_imu(&mut self, imu: &[ImuSample], t: f64) {
+        if let Some(motion) = self.motion.as_mut() {
+            motion.push_imu_until(imu, t);
+        }
+    }
+
+    /// Gives the motion classifier the filter's state at IMU time `t` (after a frame's update)
+    /// and records the directions its class now holds (no-op without it).
+    pub fn record_state(&mut self, imu: &[ImuSample], t: f64, state: &ImuState, r_ci: &Rot3) {
+        if let Some(motion) = self.motion.as_mut() {
+            motion.push_imu_until(imu, t);
+            let held = motion.push_state(StateSample { t, state: *state }, r_ci);
+            self.flags.extend_from_slice(held);
+        }
     }
 
     /// The flags of the latest verdict.

@@ -1,7 +1,9 @@
 //! The information monitor and the protection of the MSCKF (issue #8) on 12 s of simulated data of
 //! the paper setup: a one-axis rotation flags `p_CI` along the axis, random motion flags nothing
 //! after the first window, and, started near the truth with a small sigma (as after a random
-//! segment), protection holds the calibration along the flagged axis.
+//! segment), protection holds the calibration along the flagged axis; the same with the directions
+//! of the filter's own motion classifier held (`hold = "motion"`), which holds nothing on random
+//! motion.
 
 mod common;
 
@@ -9,9 +11,12 @@ use common::dataset;
 use vicalib_filter::{run_msckf_with_flags, MsckfConfig};
 use vicalib_shared::dataset::Dataset;
 use vicalib_shared::estimate::{evaluate, Evaluation};
-use vicalib_shared::monitor::information::{CalibrationBlock, InformationFlag, ReferenceSigmas};
+use vicalib_shared::monitor::information::{
+    CalibrationBlock, Hold, InformationFlag, ReferenceSigmas,
+};
 use vicalib_shared::monitor::two_stage::{
-    compare_protection, flags_along, last_flag, monitor_against, Comparison,
+    check_motion_hold, compare_protection, flags_along, last_flag, monitor_against,
+    motion_held_times, Comparison,
 };
 use vicalib_shared::sim::SimConfig;
 use vicalib_shared::trajectory::Motion;
@@ -28,7 +33,11 @@ fn config(protect: bool) -> MsckfConfig {
 }
 
 fn run(data: &Dataset, protect: bool) -> (Evaluation, Vec<InformationFlag>) {
-    let (run, flags) = run_msckf_with_flags(data, &config(protect), |_, _| {}).unwrap();
+    run_with(data, &config(protect))
+}
+
+fn run_with(data: &Dataset, config: &MsckfConfig) -> (Evaluation, Vec<InformationFlag>) {
+    let (run, flags) = run_msckf_with_flags(data, config, |_, _| {}).unwrap();
     let truth = data.sensor.calibration_truth.unwrap();
     let initial = &data.sensor.calibration_initial.guess;
     (
@@ -75,4 +84,33 @@ fn protection_holds_the_translation_along_the_axis_of_a_one_axis_rotation() {
     assert!((held - start).abs() < 1e-5, "held: {start} -> {held}");
     assert!((free - start).abs() > 1e-5, "free: {start} -> {free}");
     assert!(c.held[1] <= 1.1 * c.start[1], "{c:?}");
+}
+
+/// [`run`] with the monitor holding the motion's directions (`hold = "motion"`) when `protect`.
+fn run_motion(data: &Dataset, protect: bool) -> (Evaluation, Vec<InformationFlag>) {
+    let mut config = config(protect);
+    config.monitor.hold = Hold::Motion;
+    run_with(data, &config)
+}
+
+/// Measured (seed 0, 12 s, started near the truth): held from 1.56 s on (the first full window);
+/// from there the error along the axis moves by 7.0e-8 m with motion-driven protection and by
+/// 9.2e-6 m without (the held estimate moves only as the held direction `R_CI k` follows the
+/// `R_CI` estimate and the classified axis).
+#[test]
+fn motion_driven_protection_holds_the_translation_along_the_rotation_axis() {
+    let c = check_motion_hold(dataset(Motion::OneAxisRotation, DURATION, 0), run_motion).unwrap();
+    println!("{c:?}");
+    assert!(c.first_held < 1.7 && c.along_axis, "{c:?}");
+    assert!(c.held_change < 5e-7, "{c:?}");
+    assert!(c.free_change > 5e-6, "{c:?}");
+}
+
+/// Measured (seed 0, 12 s): no window is classified as a degenerate class, so nothing is held at
+/// any time (none can be before the first full window).
+#[test]
+fn motion_driven_protection_holds_nothing_on_random_motion_after_the_first_window() {
+    let (_, flags) = run_motion(&dataset(Motion::Random, DURATION, 0), true);
+    let held = motion_held_times(&flags);
+    assert!(held.is_empty(), "{held:?}");
 }

@@ -25,6 +25,12 @@
 //! The flags of one solve hold the next (the monitor measures after the solve), and the measurement
 //! information does not depend on the steps taken, so a direction is released as soon as the
 //! window sees it again.
+//!
+//! **What is held** (`monitor.hold`): the information flags (default), the directions the motion
+//! class cannot support (the shared online classifier `MotionHold`, fed the IMU and the newest
+//! keyframe's solved state after each solve, `R_CI` its current estimate), or both
+//! (`vicalib_shared::monitor::online::held_flags`); the class of one solve holds the next and a
+//! change of class releases.
 
 use crate::inspection::RELATIVE_EIGENVALUE_TOLERANCE;
 use nalgebra::{DMatrix, DVector};
@@ -133,6 +139,7 @@ mod tests {
             direction: [0.0, 0.6, 0.8],
             information: 0.0,
             prior_information: 1.0,
+            source: Default::default(),
         };
         let basis = HeldBasis::new(&[flag], 3).unwrap();
         assert_eq!(basis.held_indices(), vec![9]);

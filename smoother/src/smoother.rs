@@ -26,6 +26,8 @@ use vicalib_shared::estimate::{
 };
 use vicalib_shared::imu::{interpolate, propagate, ImuFactor, ImuSample, Preintegrated};
 use vicalib_shared::monitor::information::InformationFlag;
+use vicalib_shared::monitor::online::{held_flags, MotionHold};
+use vicalib_shared::monitor::StateSample;
 use vicalib_shared::rejection::{Inconsistency, RejectionCheck};
 use vicalib_shared::sensors::ImuPose;
 use vicalib_shared::state::{index, Calibration};
@@ -104,8 +106,10 @@ pub struct Smoother<'a> {
     last: Option<NormalEquations>,
     /// The monitor's latest verdict (held in the next solve when protection is on).
     current: Vec<InformationFlag>,
-    /// Every flag raised, in time order.
+    /// Every flag raised, in time order (the motion's held directions among them).
     flags: Vec<InformationFlag>,
+    /// The motion classifier, when protection holds the motion's directions (`monitor.hold`).
+    motion: Option<MotionHold>,
     /// The covariance of the initial prior, set with the first keyframe.
     initial_covariance: Option<JointCovariance>,
     /// The joint covariance at the estimate of the last step.
@@ -154,6 +158,12 @@ impl<'a> Smoother<'a> {
             last: None,
             current: Vec::new(),
             flags: Vec::new(),
+            motion: MotionHold::for_estimator(
+                &config.monitor,
+                sensor,
+                sensor.global_pose.is_some(),
+                config.estimate,
+            ),
             initial_covariance: None,
             last_joint_covariance: None,
             gate_count: (0, 0),
@@ -283,23 +293,42 @@ impl<'a> Smoother<'a> {
     }
 
     /// Solves the window (Levenberg-Marquardt, [`crate::solver`]), holding the directions of the
-    /// monitor's latest verdict when protection is on, then gives the monitor's verdict on the
-    /// solved window when it is active ([`crate::protection`]).
+    /// monitor's latest verdict and of the motion's class as `monitor.hold` says when protection
+    /// is on, then gives the monitor's verdict on the solved window when it is active and the
+    /// newest keyframe to the motion classifier ([`crate::protection`]).
     pub fn solve(&mut self) -> Result<SolveReport, SmootherError> {
         let context = with_imu(&self.base, &self.imu);
         let window = self.window.as_mut().ok_or(SmootherError::NoFrames)?;
         let monitor = self.config.monitor;
-        let held = monitor
-            .protect
-            .then(|| HeldBasis::new(&self.current, window.calibration_offset()))
-            .flatten();
+        let motion = self.motion.as_ref().map_or(&[][..], MotionHold::current);
+        let held = held_flags(&monitor, &self.current, motion);
+        let held = HeldBasis::new(&held, window.calibration_offset());
         let (report, system) = solve(&context, window, &self.config, held.as_ref())?;
         let reference = system.h.clone();
         self.last = Some(system);
         if monitor.is_active() {
             self.monitor(&reference)?;
         }
+        self.classify_motion();
         Ok(report)
+    }
+
+    /// Gives the motion classifier the IMU up to the newest keyframe and its solved state, and
+    /// records the directions its class now holds (no-op without it).
+    fn classify_motion(&mut self) {
+        let (Some(motion), Some(window)) = (self.motion.as_mut(), &self.window) else {
+            return;
+        };
+        let Some(newest) = window.keyframes.last() else {
+            return;
+        };
+        motion.push_imu_until(&self.imu, newest.t);
+        let sample = StateSample {
+            t: newest.t,
+            state: newest.state,
+        };
+        let held = motion.push_state(sample, &window.calibration.r_ci);
+        self.flags.extend_from_slice(held);
     }
 
     /// The verdict on the window's measurement information, `reference` its information with the

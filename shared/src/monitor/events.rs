@@ -18,7 +18,9 @@
 //!
 //! The information detector gives a verdict at every estimator update; a block's flags form one
 //! stretch while consecutive flagged verdicts are at most [`INFORMATION_GAP_UPDATES`] update
-//! intervals apart. A stretch writes one `start` row per direction flagged at its first verdict and
+//! intervals apart. The directions an estimator held from its own motion classifier
+//! (`monitor.hold`, [`super::online`]) come as flags too, grouped apart, with `reason`
+//! `motion-held:<class>`. A stretch writes one `start` row per direction flagged at its first verdict and
 //! one `end` row per direction flagged at its last.
 
 use std::collections::BTreeMap;
@@ -26,7 +28,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use super::directions::unsupported_directions;
-use super::information::InformationFlag;
+use super::information::{FlagSource, InformationFlag};
 use super::motion::Classification;
 use crate::atomic::write_atomic;
 use crate::dataset::seconds_to_ns;
@@ -118,31 +120,29 @@ pub const INFORMATION_GAP_UPDATES: f64 = 1.5;
 pub fn information_events(flags: &[InformationFlag], update_interval: f64) -> Vec<Event> {
     let gap = INFORMATION_GAP_UPDATES * update_interval;
     let mut events = Vec::new();
-    for block in CalibrationBlock::ALL {
-        let mut times: Vec<f64> = flags
-            .iter()
-            .filter(|f| f.block == block)
-            .map(|f| f.t)
-            .collect();
+    let mut sources: Vec<FlagSource> = flags.iter().map(|f| f.source).collect();
+    sources.sort_by_key(|s| s.reason());
+    sources.dedup();
+    for (source, block) in sources
+        .into_iter()
+        .flat_map(|s| CalibrationBlock::ALL.map(|b| (s, b)))
+    {
+        let of = |f: &&InformationFlag| f.block == block && f.source == source;
+        let mut times: Vec<f64> = flags.iter().filter(of).map(|f| f.t).collect();
         times.sort_by(f64::total_cmp);
         times.dedup();
         let mut start = 0;
         for i in 0..times.len() {
             if i + 1 == times.len() || times[i + 1] - times[i] > gap {
                 for (t, edge) in [(times[start], Edge::Start), (times[i], Edge::End)] {
-                    events.extend(
-                        flags
-                            .iter()
-                            .filter(|f| f.block == block && f.t == t)
-                            .map(|f| Event {
-                                t,
-                                block,
-                                direction: Vec3::from(f.direction),
-                                reason: "information".to_owned(),
-                                information: f.information,
-                                edge,
-                            }),
-                    );
+                    events.extend(flags.iter().filter(of).filter(|f| f.t == t).map(|f| Event {
+                        t,
+                        block,
+                        direction: Vec3::from(f.direction),
+                        reason: source.reason(),
+                        information: f.information,
+                        edge,
+                    }));
                 }
                 start = i + 1;
             }
@@ -227,6 +227,7 @@ mod tests {
             direction: [0.0, 1.0, 0.0],
             information,
             prior_information: 100.0,
+            source: FlagSource::Information,
         }
     }
 
@@ -258,6 +259,21 @@ mod tests {
             ]
         );
         assert!(events.iter().all(|e| e.reason == "information"));
+        // A held direction of the motion at the same times is a stretch of its own.
+        let held = InformationFlag {
+            source: FlagSource::Motion(Motion::OneAxisRotation),
+            ..flags[0]
+        };
+        let both = information_events(&[flags[0], held], 0.1);
+        let reasons: Vec<&str> = both.iter().map(|e| e.reason.as_str()).collect();
+        assert_eq!(reasons.len(), 4);
+        assert_eq!(
+            reasons
+                .iter()
+                .filter(|r| **r == "motion-held:one-axis-rotation")
+                .count(),
+            2
+        );
     }
 
     #[test]

@@ -24,7 +24,9 @@
 //! blocks. Each estimator decides what its window is (the filter: the updates of the last
 //! `window` seconds; the smoother: its keyframe window's measurements, without the prior).
 
+use super::motion::MotionMonitorConfig;
 use crate::dataset::CalibrationPrior;
+use crate::trajectory::Motion;
 use faer::{MatRef, Side};
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
@@ -52,6 +54,11 @@ pub struct InformationMonitorConfig {
     /// Hold the calibration fixed along the flagged directions while they are flagged (turns the
     /// detection on). Default off.
     pub protect: bool,
+    /// Which detector's directions protection holds ([`Hold`]). Default `information`.
+    pub hold: Hold,
+    /// The estimator's own motion classifier, run when protection holds the motion's directions
+    /// (`hold = "motion"` or `"both"`; [`super::online`]). Default: the classifier's defaults.
+    pub motion: MotionMonitorConfig,
     /// Weak below `ratio` times the prior information (module docs). Default [`DEFAULT_RATIO`].
     pub ratio: f64,
     /// The filter's window (s): information received over the updates of this interval (of the
@@ -62,6 +69,54 @@ pub struct InformationMonitorConfig {
     /// prior of `sensor.toml`. For a run started from a tight prior (a previous calibration) whose
     /// flags should still mean "weak compared with the nominal uncertainty".
     pub reference: Option<ReferenceSigmas>,
+}
+
+/// The directions protection holds (`monitor.hold`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Hold {
+    /// Those the information detector flags (the default, as before `hold` existed).
+    #[default]
+    Information,
+    /// Those the current motion class cannot support ([`super::directions`]), from the
+    /// estimator's own states and IMU ([`super::online`]).
+    Motion,
+    /// The union of both (an orthonormal basis of the span, per block).
+    Both,
+}
+
+impl Hold {
+    /// Whether the information detector's flags are held.
+    pub fn information(self) -> bool {
+        matches!(self, Self::Information | Self::Both)
+    }
+
+    /// Whether the motion classifier's directions are held.
+    pub fn motion(self) -> bool {
+        matches!(self, Self::Motion | Self::Both)
+    }
+}
+
+/// Which detector raised a flag.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FlagSource {
+    /// The information detector (this module).
+    #[default]
+    Information,
+    /// A direction the motion class cannot support, held by protection ([`super::online`]).
+    Motion(Motion),
+}
+
+impl FlagSource {
+    /// The `reason` of its `degeneracy.csv` rows: `information`, or `motion-held:<class>` (distinct
+    /// from the after-the-fact classifier's `motion:<class>`).
+    pub fn reason(self) -> String {
+        match self {
+            Self::Information => "information".to_owned(),
+            Self::Motion(motion) => format!("motion-held:{motion}"),
+        }
+    }
 }
 
 /// Per-block 1-sigmas of the reference information `I / sigma^2`.
@@ -103,6 +158,8 @@ impl Default for InformationMonitorConfig {
         Self {
             detect: false,
             protect: false,
+            hold: Hold::Information,
+            motion: MotionMonitorConfig::default(),
             ratio: DEFAULT_RATIO,
             window: DEFAULT_WINDOW,
             reference: None,
@@ -142,7 +199,9 @@ impl InformationMonitorConfig {
                 self.window
             ));
         }
-        Ok(())
+        self.motion
+            .validate()
+            .map_err(|e| e.replace("'monitor.", "'monitor.motion."))
     }
 }
 
@@ -158,6 +217,9 @@ pub struct InformationFlag {
     pub information: f64,
     /// Prior information along `direction`.
     pub prior_information: f64,
+    /// The detector that raised it.
+    #[serde(default)]
+    pub source: FlagSource,
 }
 
 /// Eigenvalues (ascending) and unit eigenvectors (columns) of the symmetric part of `m` (faer).
@@ -258,6 +320,7 @@ pub fn weak_directions(
                 direction,
                 information,
                 prior_information: prior,
+                source: FlagSource::Information,
             })
         })
         .collect();
@@ -398,6 +461,7 @@ mod tests {
             direction,
             information: 0.0,
             prior_information: 1.0,
+            source: FlagSource::Information,
         };
         let flags = [
             flag(CalibrationBlock::Translation, [0.0, 0.6, 0.8]),
@@ -429,5 +493,18 @@ mod tests {
         assert!(tight.validate().is_err());
         assert_eq!(c.reference_sigmas(&prior()), ReferenceSigmas::of(&prior()));
         assert!(toml::from_str::<InformationMonitorConfig>("rato = 1").is_err());
+        assert_eq!(c.hold, Hold::Information);
+        let both: InformationMonitorConfig = toml::from_str("hold = \"both\"").unwrap();
+        assert!(both.hold.information() && both.hold.motion());
+        let error = toml::from_str::<InformationMonitorConfig>("hold = \"motoin\"")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            error.contains("hold") && error.contains("motion"),
+            "{error}"
+        );
+        let short = toml::from_str::<InformationMonitorConfig>("[motion]\nwindow_s = 0.0").unwrap();
+        let error = short.validate().unwrap_err();
+        assert!(error.contains("'monitor.motion.window_s'"), "{error}");
     }
 }

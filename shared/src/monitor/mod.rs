@@ -8,6 +8,8 @@
 //! - `history.rs`: the classifier over a dataset's IMU and an estimator's [`RunHistory`];
 //! - `information.rs`: the second, independent detector: the information each calibration direction
 //!   receives from a sliding window, and the held directions of the protection option;
+//! - `online.rs`: the classifier inside an estimator (a bounded window fed as it runs) and the
+//!   directions protection holds from the motion (`monitor.hold`);
 //! - `two_stage.rs`: the restart-near-truth setup of the protection checks.
 //!
 //! [`RunHistory`]: crate::estimate::RunHistory
@@ -17,6 +19,7 @@ pub mod events;
 pub mod history;
 pub mod information;
 pub mod motion;
+pub mod online;
 #[cfg(test)]
 mod tests;
 pub mod two_stage;

@@ -11,8 +11,9 @@ use crate::dataset::Dataset;
 use crate::estimate::{Evaluation, FinalCalibrationError};
 use crate::geometry::{perturb, Vec3};
 use crate::monitor::information::{
-    CalibrationBlock, InformationFlag, InformationMonitorConfig, ReferenceSigmas,
+    CalibrationBlock, FlagSource, InformationFlag, InformationMonitorConfig, ReferenceSigmas,
 };
+use crate::trajectory::Motion;
 
 /// Sets the calibration guess of a simulated `data` about one sigma of a converged filter from the
 /// truth (0.06 deg, 2 mm, 0.1 ms) with sigmas to match (1 mrad, 2 mm, 0.2 ms); `None` without a
@@ -67,6 +68,63 @@ pub fn flags_along(
 /// The IMU time of the last flag (`None` without flags).
 pub fn last_flag(flags: &[InformationFlag]) -> Option<f64> {
     flags.iter().map(|f| f.t).reduce(f64::max)
+}
+
+/// The times of the directions held from the motion (`monitor.hold`), in flag order.
+pub fn motion_held_times(flags: &[InformationFlag]) -> Vec<f64> {
+    flags
+        .iter()
+        .filter(|f| matches!(f.source, FlagSource::Motion(_)))
+        .map(|f| f.t)
+        .collect()
+}
+
+/// The translation error along the IMU axis `axis` at the first sample at or after `t` and at the
+/// last sample of `e` (`None` without a sample after `t`).
+fn along_from(e: &Evaluation, t: f64, axis: usize) -> Option<[f64; 2]> {
+    let first = e.samples.iter().find(|s| s.t >= t)?;
+    let last = e.samples.last()?;
+    Some([first.calib_translation[axis], last.calib_translation[axis]])
+}
+
+/// What motion-driven protection did on a restarted one-axis rotation about IMU y
+/// ([`check_motion_hold`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MotionHoldCheck {
+    /// Time from the data's start to the first direction held for the rotation (s).
+    pub first_held: f64,
+    /// Whether every direction held for the rotation is `p_CI` within 8 deg of {C} y (`R_CI` the
+    /// identity, as in the simulator's default).
+    pub along_axis: bool,
+    /// `|change|` of the translation error along y from the first held time to the end, with and
+    /// without protection (m).
+    pub held_change: f64,
+    pub free_change: f64,
+}
+
+/// Restarts the one-axis rotation `data` near the truth ([`start_near_truth`]) and runs
+/// `run(data, protect)` (an estimator holding the motion's directions when `protect`) with and
+/// without protection. `None` without a known truth, a held direction or a sample after it.
+pub fn check_motion_hold(
+    mut data: Dataset,
+    run: impl Fn(&Dataset, bool) -> (Evaluation, Vec<InformationFlag>),
+) -> Option<MotionHoldCheck> {
+    start_near_truth(&mut data)?;
+    let (held, flags) = run(&data, true);
+    let (free, _) = run(&data, false);
+    let class = FlagSource::Motion(Motion::OneAxisRotation);
+    let mine = || flags.iter().filter(|f| f.source == class);
+    let first = mine().map(|f| f.t).reduce(f64::min)?;
+    let along_axis =
+        mine().all(|f| f.block == CalibrationBlock::Translation && f.direction[1].abs() > 0.99);
+    let [h0, h1] = along_from(&held, first, 1)?;
+    let [f0, f1] = along_from(&free, first, 1)?;
+    Some(MotionHoldCheck {
+        first_held: first - data.groundtruth.first()?.t,
+        along_axis,
+        held_change: (h1 - h0).abs(),
+        free_change: (f1 - f0).abs(),
+    })
 }
 
 /// Error norms of each block, `[rotation (deg), translation (m), |t_d| (s)]`.
@@ -134,6 +192,7 @@ mod tests {
             direction,
             information: 0.0,
             prior_information: 1.0,
+            source: Default::default(),
         };
         let flags = [flag(0.5, [1.0, 0.0, 0.0]), flag(2.5, [0.0, -1.0, 0.0])];
         let translation = CalibrationBlock::Translation;

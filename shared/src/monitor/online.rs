@@ -1,0 +1,363 @@
+//! The motion classifier online, inside an estimator (issue #8, protection driven by the motion):
+//! a bounded buffer of the last `window_s` of IMU samples and of the estimator's states, fed as the
+//! estimator runs, classified by [`classify_window`] at every state, and the directions the class
+//! cannot support ([`unsupported_directions`]) as flags for protection to hold.
+//!
+//! At a state at time `t` the window is the one of [`super::motion::classify_stream`]: the IMU
+//! samples in `(t - W, t]` and the states in `[t - W, t]`, and no classification while `t - W`
+//! precedes the first IMU sample. The estimator feeds IMU samples no later than its next state
+//! (its current time), so every sample at or before `newest IMU time - W` can go: memory is bounded
+//! by the window (`W x` IMU rate samples, `W x` state rate states).
+//!
+//! The directions are rotated into {C} by the estimator's current `R_CI` at every state, and held
+//! while the class lasts: when the class changes, the next state's directions replace them (none
+//! for `random`), which releases the old ones.
+
+use std::collections::VecDeque;
+
+use super::directions::unsupported_directions;
+use super::information::{FlagSource, InformationFlag, InformationMonitorConfig, ReferenceSigmas};
+use super::motion::{classify_window, Classification, StateSample, Thresholds};
+use crate::dataset::SensorConfig;
+use crate::estimate::EstimatedBlocks;
+use crate::geometry::Rot3;
+use crate::imu::ImuSample;
+
+/// The classifier over a sliding window of what an estimator was fed (module docs).
+#[derive(Clone, Debug)]
+pub struct OnlineMotionMonitor {
+    window_s: f64,
+    thresholds: Thresholds,
+    imu: VecDeque<ImuSample>,
+    states: VecDeque<StateSample>,
+    /// Time of the first IMU sample ever fed: no window before `first + W`.
+    first_imu: Option<f64>,
+    current: Option<Classification>,
+}
+
+impl OnlineMotionMonitor {
+    /// A monitor over windows of `window_s` seconds, classified with `thresholds`.
+    pub fn new(window_s: f64, thresholds: Thresholds) -> Self {
+        Self {
+            window_s,
+            thresholds,
+            imu: VecDeque::new(),
+            states: VecDeque::new(),
+            first_imu: None,
+            current: None,
+        }
+    }
+
+    /// Adds an IMU sample (times increasing; a sample not after the newest is ignored), no later
+    /// than the next state; drops the samples no window can hold any more.
+    pub fn push_imu(&mut self, sample: ImuSample) {
+        if self.imu.back().is_some_and(|last| sample.t <= last.t) {
+            return;
+        }
+        self.first_imu.get_or_insert(sample.t);
+        while self
+            .imu
+            .front()
+            .is_some_and(|s| s.t <= sample.t - self.window_s)
+        {
+            self.imu.pop_front();
+        }
+        self.imu.push_back(sample);
+    }
+
+    /// [`OnlineMotionMonitor::push_imu`] of the samples of `imu` (ascending) after the newest one
+    /// fed and at or before `t`.
+    pub fn push_imu_until(&mut self, imu: &[ImuSample], t: f64) {
+        let newest = self.imu.back().map_or(f64::NEG_INFINITY, |s| s.t);
+        let from = imu.partition_point(|s| s.t <= newest);
+        for sample in imu[from..].iter().take_while(|s| s.t <= t) {
+            self.push_imu(*sample);
+        }
+    }
+
+    /// Adds the estimator's state (times increasing) and classifies the window ending at it;
+    /// returns the class (`None` before the first full window, or when [`classify_window`] has
+    /// too little data, in which case the previous class stands).
+    pub fn push_state(&mut self, sample: StateSample) -> Option<Classification> {
+        let t = sample.t;
+        let lo = t - self.window_s;
+        while self.states.front().is_some_and(|s| s.t < lo) {
+            self.states.pop_front();
+        }
+        self.states.push_back(sample);
+        while self.imu.front().is_some_and(|s| s.t <= lo) {
+            self.imu.pop_front();
+        }
+        if self.first_imu.is_none_or(|first| lo < first) {
+            return None;
+        }
+        let imu = self.imu.make_contiguous();
+        let end = imu.partition_point(|s| s.t <= t);
+        let class = classify_window(&imu[..end], self.states.make_contiguous(), &self.thresholds)?;
+        self.current = Some(class);
+        Some(class)
+    }
+
+    /// The latest classification.
+    pub fn current(&self) -> Option<Classification> {
+        self.current
+    }
+
+    /// `(IMU samples, states)` held.
+    pub fn buffered(&self) -> (usize, usize) {
+        (self.imu.len(), self.states.len())
+    }
+}
+
+/// The estimator's motion-driven hold: the online classifier and the flags of the directions its
+/// current class cannot support, for the estimated blocks.
+#[derive(Clone, Debug)]
+pub struct MotionHold {
+    monitor: OnlineMotionMonitor,
+    global_pose: bool,
+    estimated: EstimatedBlocks,
+    reference: ReferenceSigmas,
+    current: Vec<InformationFlag>,
+}
+
+impl MotionHold {
+    /// The hold of the `estimated` blocks with `global_pose` measurements, the flags' prior
+    /// information from `reference` (the information monitor's reference sigmas).
+    pub fn new(
+        monitor: OnlineMotionMonitor,
+        global_pose: bool,
+        estimated: EstimatedBlocks,
+        reference: ReferenceSigmas,
+    ) -> Self {
+        Self {
+            monitor,
+            global_pose,
+            estimated,
+            reference,
+            current: Vec::new(),
+        }
+    }
+
+    /// The hold an estimator of the `estimated` blocks on `sensor` (with its global poses when
+    /// `global_pose`) runs under `config`, when
+    /// protection holds the motion's directions (`None` otherwise): windows of
+    /// `config.motion.window_s`, thresholds for the sensor's IMU noise and rate with states at the
+    /// camera rate (the estimators' state samples), flags judged against `config`'s reference
+    /// sigmas (else the sensor's calibration prior's).
+    pub fn for_estimator(
+        config: &InformationMonitorConfig,
+        sensor: &SensorConfig,
+        global_pose: bool,
+        estimated: EstimatedBlocks,
+    ) -> Option<Self> {
+        if !(config.protect && config.hold.motion()) {
+            return None;
+        }
+        let imu = &sensor.imu;
+        let thresholds =
+            config
+                .motion
+                .thresholds(&imu.noise, 1.0 / imu.rate_hz, 1.0 / sensor.camera.rate_hz);
+        Some(Self::new(
+            OnlineMotionMonitor::new(config.motion.window_s, thresholds),
+            global_pose,
+            estimated,
+            config.reference_sigmas(&sensor.calibration_initial),
+        ))
+    }
+
+    /// [`OnlineMotionMonitor::push_imu_until`].
+    pub fn push_imu_until(&mut self, imu: &[ImuSample], t: f64) {
+        self.monitor.push_imu_until(imu, t);
+    }
+
+    /// Classifies the window ending at `state` and returns the directions now held, with
+    /// `r_ci` the current `R_CI` estimate (one flag per direction, at the state's time, with
+    /// `information` 0: the classifier measures none).
+    pub fn push_state(&mut self, state: StateSample, r_ci: &Rot3) -> &[InformationFlag] {
+        let t = state.t;
+        self.monitor.push_state(state);
+        self.current = match self.monitor.current() {
+            None => Vec::new(),
+            Some(class) => unsupported_directions(&class, self.global_pose, r_ci)
+                .into_iter()
+                .filter(|d| d.block.is_estimated(&self.estimated))
+                .map(|d| {
+                    let n = d.block.range().len();
+                    let mut direction = [0.0; 3];
+                    direction[..n].copy_from_slice(&d.direction.as_slice()[..n]);
+                    let u = nalgebra::DVector::from_column_slice(&direction[..n]);
+                    InformationFlag {
+                        t,
+                        block: d.block,
+                        direction,
+                        information: 0.0,
+                        prior_information: u.dot(&(self.reference.information(d.block) * &u)),
+                        source: FlagSource::Motion(class.motion),
+                    }
+                })
+                .collect(),
+        };
+        &self.current
+    }
+
+    /// The directions held now.
+    pub fn current(&self) -> &[InformationFlag] {
+        &self.current
+    }
+
+    pub fn classifier(&self) -> &OnlineMotionMonitor {
+        &self.monitor
+    }
+}
+
+/// The flags protection holds under `config` (none unless `protect`): the information detector's
+/// `information` flags and the motion's `motion` flags as `config.hold` says. Directions of one
+/// block from both are made an orthonormal basis of their span by the estimators' basis
+/// ([`super::information::held_basis`]).
+pub fn held_flags(
+    config: &InformationMonitorConfig,
+    information: &[InformationFlag],
+    motion: &[InformationFlag],
+) -> Vec<InformationFlag> {
+    if !config.protect {
+        return Vec::new();
+    }
+    let mut out = Vec::new();
+    if config.hold.information() {
+        out.extend_from_slice(information);
+    }
+    if config.hold.motion() {
+        out.extend_from_slice(motion);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::{exp_so3, Vec3};
+    use crate::monitor::information::{CalibrationBlock, Hold};
+    use crate::monitor::motion::{classify_stream, MotionMonitorConfig};
+    use crate::sim::{simulate, FeatureConfig, SimConfig};
+    use crate::trajectory::Motion;
+
+    fn data(motion: Motion) -> crate::dataset::Dataset {
+        simulate(&SimConfig {
+            seed: 5,
+            motion,
+            duration: Some(6.0),
+            features: FeatureConfig {
+                per_frame: 2,
+                ..FeatureConfig::default()
+            },
+            ..SimConfig::default()
+        })
+        .unwrap()
+    }
+
+    /// Ground-truth states at 10 Hz (every 40th of the 400 Hz truth).
+    fn states(data: &crate::dataset::Dataset) -> Vec<StateSample> {
+        let at = |g: &crate::dataset::GroundTruth| StateSample {
+            t: g.t,
+            state: g.state,
+        };
+        data.groundtruth.iter().step_by(40).map(at).collect()
+    }
+
+    /// Feeds `monitor` as an estimator does: the IMU up to each state, then the state.
+    fn feed(
+        monitor: &mut OnlineMotionMonitor,
+        data: &crate::dataset::Dataset,
+    ) -> Vec<(f64, Classification)> {
+        let mut imu = data.imu.iter().peekable();
+        let mut out = Vec::new();
+        let (mut most_imu, mut most_states) = (0, 0);
+        for s in states(data) {
+            while let Some(sample) = imu.next_if(|i| i.t <= s.t) {
+                monitor.push_imu(*sample);
+            }
+            if let Some(c) = monitor.push_state(s) {
+                out.push((s.t, c));
+            }
+            let (n_imu, n_states) = monitor.buffered();
+            (most_imu, most_states) = (most_imu.max(n_imu), most_states.max(n_states));
+        }
+        // 1.5 s at 400 Hz and 10 Hz, and the sample or state on the window's edge.
+        assert!(
+            most_imu <= 601 && most_states <= 16,
+            "{most_imu} {most_states}"
+        );
+        out
+    }
+
+    #[test]
+    fn the_online_classes_are_those_of_the_offline_stream_with_a_bounded_buffer() {
+        let config = MotionMonitorConfig::default();
+        for motion in [
+            Motion::OneAxisRotation,
+            Motion::Random,
+            Motion::CircularPlanar,
+        ] {
+            let data = data(motion);
+            let imu = &data.sensor.imu;
+            let thresholds = config.thresholds(&imu.noise, 1.0 / imu.rate_hz, 0.1);
+            let offline = classify_stream(&data.imu, &states(&data), config.window_s, &thresholds);
+            let mut monitor = OnlineMotionMonitor::new(config.window_s, thresholds);
+            let online = feed(&mut monitor, &data);
+            assert_eq!(online, offline, "{motion}");
+            // 6 s of states at 10 Hz, the first 1.5 s without a full window.
+            assert!(online.len() >= 44, "{motion}: {}", online.len());
+            assert!(online.iter().all(|(_, c)| c.motion == motion), "{motion}");
+        }
+    }
+
+    #[test]
+    fn the_hold_is_the_class_directions_in_the_camera_frame_and_the_union_with_information() {
+        let data = data(Motion::OneAxisRotation);
+        let config = InformationMonitorConfig {
+            protect: true,
+            hold: Hold::Motion,
+            ..InformationMonitorConfig::default()
+        };
+        let estimated = EstimatedBlocks::default();
+        let mut hold = MotionHold::for_estimator(&config, &data.sensor, false, estimated).unwrap();
+        let r_ci = exp_so3(&Vec3::new(0.0, 0.0, std::f64::consts::FRAC_PI_2));
+        let mut held = Vec::new();
+        for s in states(&data) {
+            hold.push_imu_until(&data.imu, s.t);
+            held = hold.push_state(s, &r_ci).to_vec();
+        }
+        // p_CI along R_CI y = -x of {C}, with the prior information 1 / 0.05^2.
+        assert_eq!(held.len(), 1);
+        let f = held[0];
+        assert_eq!(f.block, CalibrationBlock::Translation);
+        assert!((Vec3::from(f.direction) + Vec3::x()).norm() < 0.01, "{f:?}");
+        assert!((f.prior_information - 400.0).abs() < 1e-9);
+        assert_eq!(f.source, FlagSource::Motion(Motion::OneAxisRotation));
+        assert_eq!(f.source.reason(), "motion-held:one-axis-rotation");
+        // What each setting holds of an information flag and the motion's.
+        let information = InformationFlag {
+            source: FlagSource::Information,
+            ..f
+        };
+        let count = |hold: Hold, protect: bool| {
+            let c = InformationMonitorConfig {
+                hold,
+                protect,
+                ..config
+            };
+            held_flags(&c, &[information], &held).len()
+        };
+        assert_eq!(
+            [Hold::Information, Hold::Motion, Hold::Both].map(|h| count(h, true)),
+            [1, 1, 2]
+        );
+        assert_eq!(count(Hold::Both, false), 0);
+        let no_motion = InformationMonitorConfig {
+            hold: Hold::Information,
+            ..config
+        };
+        assert!(MotionHold::for_estimator(&no_motion, &data.sensor, false, estimated).is_none());
+    }
+}
