@@ -299,9 +299,9 @@ pub fn run_seed(
 
 /// Runs the experiment (`runs` overrides the scenario's count; `only` one of its parts) and writes
 /// into `out`: detection `monitor.json`, `monitor.md` and `monitor-timeline.svg` (the first seed),
-/// each seed on its own chain ([`ChainedTrajectory::for_seed`]); protection
-/// ([`run_protection_experiment`], on the fixed chain of `[chain]`, [`ChainedTrajectory::new`], as
-/// it was built; appended to the markdown). Returns the markdown.
+/// and protection ([`run_protection_experiment`], appended to the markdown), each seed on its own
+/// chain ([`ChainedTrajectory::for_seed`]; the fixed chain for every seed without
+/// `[chain] randomize`). Returns the markdown.
 pub fn run_monitor_experiment(
     scenario: &MonitorScenario,
     runs: Option<u32>,
@@ -314,15 +314,18 @@ pub fn run_monitor_experiment(
         .map(|i| scenario.first_seed + u64::from(i))
         .collect();
     let mut md = String::new();
+    let chains = seeds
+        .par_iter()
+        .map(|&seed| {
+            ChainedTrajectory::for_seed(&scenario.chain, seed)
+                .map_err(|e| format!("seed {seed}: {e}"))
+        })
+        .collect::<Result<Vec<_>, String>>()?;
     if only != Some(MonitorPart::Protection) {
         let runs = seeds
             .par_iter()
-            .map(|&seed| {
-                let chain = ChainedTrajectory::for_seed(&scenario.chain, seed)
-                    .map_err(|e| format!("seed {seed}: {e}"))?;
-                let timeline = run_seed(scenario, &chain, seed)?;
-                Ok((chain, timeline))
-            })
+            .zip(&chains)
+            .map(|(&seed, chain)| Ok((chain, run_seed(scenario, chain, seed)?)))
             .collect::<Result<Vec<_>, String>>()?;
         if let (Some((chain, timeline)), Some(&seed)) = (runs.first(), seeds.first()) {
             timeline_plot(
@@ -346,9 +349,8 @@ pub fn run_monitor_experiment(
         md.push_str(&markdown(&all));
     }
     if only != Some(MonitorPart::Detection) {
-        let chain = ChainedTrajectory::new(&scenario.chain).map_err(|e| e.to_string())?;
         md.push_str("\n## Protection\n\n");
-        md.push_str(&run_protection_experiment(scenario, &chain, &seeds, out)?);
+        md.push_str(&run_protection_experiment(scenario, &chains, &seeds, out)?);
     }
     write_atomic(&out.join("monitor.md"), md.as_bytes())
         .map_err(|e| format!("{}: {e}", out.display()))?;

@@ -255,13 +255,14 @@ pub fn run_protection(
             (e.t, [norm(&v[0]), norm(&v[1]), norm(&v[2])])
         })
         .collect();
-    let axis = Vec3::from(scenario.chain.motion_parameters.axis).normalize();
     let global_pose = data.sensor.global_pose.is_some();
     let segments = chain
         .segments()
         .into_iter()
-        .filter(|(m, _, _)| is_degenerate(*m))
-        .filter_map(|s| {
+        .zip(chain.plan())
+        .filter(|((m, _, _), _)| is_degenerate(*m))
+        .filter_map(|(s, planned)| {
+            let axis = Vec3::from(planned.parameters.axis).normalize();
             let held = held_directions(s.0, axis, global_pose, &truth.r_ci);
             let view = RunView {
                 errors: &evaluation.samples,
@@ -478,15 +479,16 @@ pub struct ConvergenceRow {
     pub end: [f64; 3],
 }
 
-/// [`ConvergenceRow`] of `runs` (protection off) whose first segment ends at `end_t`.
-fn convergence(estimator: &str, runs: &[&ProtectionRun], end_t: f64) -> ConvergenceRow {
+/// [`ConvergenceRow`] of `runs` (protection off), each with the end time of its chain's first
+/// segment.
+fn convergence(estimator: &str, runs: &[(&ProtectionRun, f64)]) -> ConvergenceRow {
     let mut row = ConvergenceRow {
         estimator: estimator.to_string(),
         first: [0.0; 3],
         end: [0.0; 3],
     };
     let n = runs.len().max(1) as f64;
-    for run in runs {
+    for &(run, end_t) in runs {
         let first = run.errors.first().map_or([f64::NAN; 3], |e| e.1);
         let end = run
             .errors
@@ -502,18 +504,26 @@ fn convergence(estimator: &str, runs: &[&ProtectionRun], end_t: f64) -> Converge
     row
 }
 
-/// Runs both estimators in every configuration for every seed (in parallel over the runs; each
-/// run depends only on its seed) and writes `protection.json`, `protection.md` and
+/// Runs both estimators in every configuration for every seed, `chains[i]` the chain of
+/// `seeds[i]` (in parallel over the runs; each run depends only on its seed) and writes `protection.json`, `protection.md` and
 /// `monitor-protection-{estimator}.svg` (the first seed) into `out`; returns the markdown.
 pub fn run_protection_experiment(
     scenario: &MonitorScenario,
-    chain: &ChainedTrajectory,
+    chains: &[ChainedTrajectory],
     seeds: &[u64],
     out: &Path,
 ) -> Result<String, String> {
+    if chains.len() != seeds.len() {
+        return Err(format!(
+            "{} chains for {} seeds: one chain per seed expected",
+            chains.len(),
+            seeds.len()
+        ));
+    }
     let datasets = seeds
         .par_iter()
-        .map(|&seed| simulate_seed(scenario, chain, seed))
+        .zip(chains)
+        .map(|(&seed, chain)| simulate_seed(scenario, chain, seed))
         .collect::<Result<Vec<_>, _>>()?;
     let jobs: Vec<(usize, &str, &str)> = (0..seeds.len())
         .flat_map(|i| {
@@ -524,21 +534,23 @@ pub fn run_protection_experiment(
         .collect();
     let runs = jobs
         .par_iter()
-        .map(|&(i, e, p)| run_protection(&datasets[i], (chain, scenario), (seeds[i], e, p)))
+        .map(|&(i, e, p)| run_protection(&datasets[i], (&chains[i], scenario), (seeds[i], e, p)))
         .collect::<Result<Vec<_>, _>>()?;
     let records: Vec<SegmentRecord> = runs.iter().flat_map(|r| r.segments.clone()).collect();
-    let first_end = chain.segments().first().map_or(0.0, |s| s.2);
     let mut converged = Vec::new();
     for estimator in ESTIMATORS {
-        let of = |protection: &str| -> Vec<&ProtectionRun> {
+        let of = |protection: &str| -> Vec<(&ProtectionRun, f64)> {
             jobs.iter()
                 .zip(&runs)
                 .filter(|((_, e, p), _)| *e == estimator && *p == protection)
-                .map(|(_, r)| r)
+                .map(|(&(i, _, _), r)| {
+                    let first_end = chains[i].segments().first().map_or(0.0, |s| s.2);
+                    (r, first_end)
+                })
                 .collect()
         };
-        converged.push(convergence(estimator, &of("off"), first_end));
-        if let (Some(off), Some(on)) = (of("off").first(), of("motion").first()) {
+        converged.push(convergence(estimator, &of("off")));
+        if let (Some((off, _)), Some((on, _))) = (of("off").first(), of("motion").first()) {
             let path = out.join(format!("monitor-protection-{estimator}.svg"));
             error_plot(&path, estimator, seeds[0], off, on)?;
         }

@@ -18,7 +18,9 @@ fn a_short_chain_records_the_rotation_segment_for_both_estimators() {
         .to_vec();
     let chain = ChainedTrajectory::new(&scenario.chain).unwrap();
     let out = tempfile::tempdir().unwrap();
-    let md = run_protection_experiment(&scenario, &chain, &[1000], out.path()).unwrap();
+    let md =
+        run_protection_experiment(&scenario, std::slice::from_ref(&chain), &[1000], out.path())
+            .unwrap();
     for estimator in ["msckf", "smoother"] {
         for protection in PROTECTIONS {
             // One segment, three block cells.
