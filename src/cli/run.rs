@@ -12,7 +12,8 @@ use vicalib_shared::dataset::{
 use vicalib_shared::estimate::output::{write_interrupted_summary, write_run_output};
 use vicalib_shared::estimate::{evaluate, RunHistory};
 use vicalib_shared::interrupt;
-use vicalib_shared::monitor::{self, information::InformationFlag, MotionMonitorConfig};
+use vicalib_shared::monitor::information::{FlagSource, InformationFlag};
+use vicalib_shared::monitor::{self, MotionMonitorConfig};
 use vicalib_smoother::{run_smoother_detailed, SmootherConfig};
 
 /// The estimators `run` can select.
@@ -122,8 +123,18 @@ fn write_monitor(
     let mut events = report.events;
     events.extend(monitor::information_events(flags, report.update_interval));
     events.sort_by(|a, b| a.t.total_cmp(&b.t));
-    if !flags.is_empty() {
-        println!("information monitor: {} flagged verdicts", flags.len());
+    let held = flags
+        .iter()
+        .filter(|f| matches!(f.source, FlagSource::Motion(_)))
+        .count();
+    if flags.len() > held {
+        println!(
+            "information detector: {} flagged directions",
+            flags.len() - held
+        );
+    }
+    if held > 0 {
+        println!("motion hold: {held} held directions");
     }
     monitor::write_degeneracy_csv(out, &events)
         .map_err(|e| format!("writing {}: {e}", out.join("degeneracy.csv").display()))?;
@@ -181,12 +192,34 @@ fn estimate_unless_interrupted(
 
 /// The `--config` file: UTF-8 TOML with only the `[msckf]`, `[smoother]` and `[monitor]` tables (no
 /// table means the defaults); an error names the file, the line and the key.
+///
+/// `[monitor]` configures the motion classifier of the run: the after-the-fact events of
+/// `degeneracy.csv` and, unless the file gives an estimator its own `[msckf.monitor.motion]` /
+/// `[smoother.monitor.motion]`, that estimator's in-loop classifier (`hold = "motion"`), so one
+/// table sets both by default.
 fn read_config(path: Option<&Path>) -> Result<RunConfig, String> {
     let Some(path) = path else {
         return Ok(RunConfig::default());
     };
     let text = read_text(path).map_err(|e| e.to_string())?;
-    toml::from_str(&text).map_err(|e| toml_error(path, &text, &e).to_string())
+    let mut config: RunConfig =
+        toml::from_str(&text).map_err(|e| toml_error(path, &text, &e).to_string())?;
+    let table: toml::Table =
+        toml::from_str(&text).map_err(|e| toml_error(path, &text, &e).to_string())?;
+    let gives_motion = |estimator: &str| {
+        table
+            .get(estimator)
+            .and_then(|e| e.get("monitor"))
+            .and_then(|m| m.get("motion"))
+            .is_some()
+    };
+    if !gives_motion("msckf") {
+        config.msckf.monitor.motion = config.monitor;
+    }
+    if !gives_motion("smoother") {
+        config.smoother.monitor.motion = config.monitor;
+    }
+    Ok(config)
 }
 
 /// Runs the MSCKF with a progress bar on stderr when stderr is a terminal.
@@ -255,5 +288,25 @@ mod tests {
         std::fs::write(&toml, "[msckf]\nwindw = 3\n").unwrap();
         let error = run(&args(Some(toml))).unwrap_err();
         assert!(error.contains("windw") && !error.contains('\n'), "{error}");
+    }
+
+    #[test]
+    fn the_monitor_table_configures_each_estimators_classifier_unless_it_has_its_own() {
+        let dir = tempfile::tempdir().unwrap();
+        let toml = dir.path().join("run.toml");
+        std::fs::write(
+            &toml,
+            "[monitor]\nwindow_s = 1.0\n[msckf.monitor.motion]\nwindow_s = 2.0\n",
+        )
+        .unwrap();
+        let config = read_config(Some(&toml)).unwrap();
+        assert_eq!(config.monitor.window_s, 1.0);
+        assert_eq!(config.msckf.monitor.motion.window_s, 2.0);
+        assert_eq!(config.smoother.monitor.motion.window_s, 1.0);
+        let defaults = read_config(None).unwrap();
+        assert_eq!(
+            defaults.msckf.monitor.motion,
+            MotionMonitorConfig::default()
+        );
     }
 }
