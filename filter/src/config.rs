@@ -1,5 +1,6 @@
 //! Settings of the MSCKF (TOML/JSON, every field optional: defaults are MODEL.md's paper setup).
 
+use crate::reinit::ReinitializationConfig;
 use serde::{Deserialize, Serialize};
 use vicalib_shared::estimate::EstimatedBlocks;
 use vicalib_shared::imu::ImuChecks;
@@ -33,6 +34,10 @@ pub struct MsckfConfig {
     pub imu_checks: ImuChecks,
     /// Detection of an estimate the data contradict (`vicalib_shared::rejection`).
     pub prior_check: RejectionCheckConfig,
+    /// On each detection of the prior check, re-initialize `R_CI` and `t_d` from angular rates and
+    /// restart the calibration (`crate::reinit`). Default on.
+    pub reinitialize_on_inconsistency: bool,
+    pub reinitialization: ReinitializationConfig,
 }
 
 impl Default for MsckfConfig {
@@ -50,6 +55,8 @@ impl Default for MsckfConfig {
             monitor: InformationMonitorConfig::default(),
             imu_checks: ImuChecks::default(),
             prior_check: RejectionCheckConfig::default(),
+            reinitialize_on_inconsistency: true,
+            reinitialization: ReinitializationConfig::default(),
         }
     }
 }
@@ -92,6 +99,7 @@ impl MsckfConfig {
         self.monitor.validate()?;
         self.imu_checks.validate()?;
         self.prior_check.validate()?;
+        self.reinitialization.validate()?;
         self.init.validate()
     }
 }

@@ -23,6 +23,7 @@ pub mod init;
 pub mod msckf;
 pub mod propagator;
 pub mod protection;
+pub mod reinit;
 pub mod state;
 pub mod state_helper;
 pub mod tracks;

@@ -12,10 +12,10 @@
 //! - IMU samples pass the shared screen (`vicalib_shared::imu::ImuScreen`, `imu_checks`) on the
 //!   way in: saturated and frozen samples are dropped (counted in [`Msckf::imu_report`]), which
 //!   leaves a gap. A gap up to `imu_checks.max_gap` (1 s) is propagated across: the kernel
-//!   interpolates the readings over it, and its process noise is the continuous model's over the
-//!   gap's length `T` (`Q_d = G (Q_c / T) G^T`, `G` the O(T) input map) with the densities raised
-//!   by the unmeasured motion, `sigma^2 + q^2` (`ImuChecks::gap_noise`): the angle covariance grows
-//!   by `(sigma_g^2 + q_g^2) T`, the velocity's by `(sigma_a^2 + q_a^2) T`. A longer gap stops
+//!   takes the readings over it on the line through the samples around it, and its process noise
+//!   adds the unmeasured motion's, a Brownian bridge of random-walk densities `q_g`, `q_a`
+//!   (`ImuChecks::gap_noise`): the angle covariance grows by `sigma_g^2 T + q_g^2 T^3 / 12`, the
+//!   velocity's by `sigma_a^2 T + q_a^2 T^3 / 12` over a gap of length `T`. A longer gap stops
 //!   the filter with [`FilterError::ImuGap`] naming its times: a reset would need a new start
 //!   (ground truth or a static spell), which the data need not have; the estimates before it stand.
 //!   A frame whose IMU time falls inside a gap is dropped (counted): its clone would rest on
@@ -23,7 +23,10 @@
 //! - Dropped frames need nothing: tracks carry their ids across them.
 //! - Outlier tracks are removed by the chi-squared gate of the feature update.
 //! - A calibration prior the data contradict (or a state gone wrong) is detected from the gate's
-//!   rejections (`vicalib_shared::rejection`) and reported in [`Msckf::inconsistencies`].
+//!   rejections (`vicalib_shared::rejection`) and reported in [`Msckf::inconsistencies`]. With
+//!   `reinitialize_on_inconsistency` each report also re-initializes `R_CI` and `t_d` from the
+//!   angular rates of the last seconds and restarts the calibration (`crate::reinit`), recorded
+//!   in [`Msckf::reinitializations`].
 //! - After every frame the state must pass [`crate::health`]: a NaN, Inf or a covariance that is
 //!   not symmetric positive definite stops the filter with [`FilterError::Unhealthy`].
 //!
@@ -35,6 +38,7 @@ use crate::health::check_health;
 use crate::init::{initial_state, static_imu_state};
 use crate::propagator::propagate_across_gaps;
 use crate::protection::{CalibrationChange, InformationMonitor};
+use crate::reinit::{restart_calibration, Reinitialization};
 use crate::state::FilterState;
 use crate::state_helper::{add_clone, marginalize_oldest};
 use crate::tracks::{TrackObservation, Tracks};
@@ -43,13 +47,14 @@ use crate::update_global_pose::update_global_pose;
 use crate::update_msckf::{MsckfUpdater, UpdateStats};
 use nalgebra::Vector3;
 use std::collections::VecDeque;
+use vicalib_shared::calibration_init::{bearings, RateHistory};
 use vicalib_shared::dataset::{CalibrationPrior, Frame, GlobalPose, SensorConfig};
 use vicalib_shared::estimate::EstimateSample;
 use vicalib_shared::imu::{interpolate, ImuNoise, ImuSample, ImuScreen, ScreenReport};
 use vicalib_shared::monitor::information::InformationFlag;
 use vicalib_shared::rejection::{Inconsistency, RejectionCheck};
 use vicalib_shared::sensors::MeasurementKind;
-use vicalib_shared::state::ImuState;
+use vicalib_shared::state::{Calibration, ImuState};
 
 /// How the filter's IMU state starts.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -113,6 +118,9 @@ pub struct Msckf {
     /// Time of the last IMU sample fed (kept or not), for the ordering check.
     last_imu_t: Option<f64>,
     prior_check: RejectionCheck,
+    /// Camera rates and IMU samples for a re-initialization (when the reaction is on).
+    rates: Option<RateHistory>,
+    reinitializations: Vec<Reinitialization>,
     /// The error that stopped the filter.
     stopped: Option<FilterError>,
 }
@@ -192,6 +200,10 @@ impl Msckf {
             screen: ImuScreen::new(config.imu_checks),
             last_imu_t: None,
             prior_check: RejectionCheck::default(),
+            rates: config
+                .reinitialize_on_inconsistency
+                .then(|| RateHistory::new(config.reinitialization.history)),
+            reinitializations: Vec::new(),
             stopped: None,
         })
     }
@@ -209,7 +221,11 @@ impl Msckf {
             }
         }
         self.last_imu_t = Some(sample.t);
+        let kept = self.imu.len();
         let screened = self.screen.push(sample, &mut self.imu);
+        if let Some(rates) = self.rates.as_mut() {
+            self.imu[kept..].iter().for_each(|s| rates.push_imu(*s));
+        }
         self.stop_on(screened.map_err(FilterError::ImuGap))?;
         if self.state.is_none() {
             self.try_static_start();
@@ -236,6 +252,11 @@ impl Msckf {
     /// Every detection of a calibration prior inconsistent with the data (`vicalib_shared::rejection`).
     pub fn inconsistencies(&self) -> &[Inconsistency] {
         &self.prior_check.detections
+    }
+
+    /// Every re-initialization of the calibration (`reinitialize_on_inconsistency`), in order.
+    pub fn reinitializations(&self) -> &[Reinitialization] {
+        &self.reinitializations
     }
 
     /// The health check of the current state ([`crate::health`]); `Ok` before the start.
@@ -416,6 +437,9 @@ impl Msckf {
         add_clone(state, id, frame.stamp, &(w_m - state.imu.b_g));
         self.tracks
             .add_frame(id, &frame.observations, self.sensor.kind, &mut self.ended);
+        if let Some(rates) = self.rates.as_mut() {
+            rates.push_frame(frame.stamp, bearings(&self.sensor.camera, frame));
+        }
         let full = state.clones.len() >= self.config.window;
         let oldest = state.clones.front().map(|c| c.frame);
         let reaching = match oldest {
@@ -437,11 +461,18 @@ impl Msckf {
         total.gated += stats.gated;
         total.rows += stats.rows;
         let check = &self.config.prior_check;
+        let reported = self.prior_check.detections.len();
         self.prior_check
             .record(check, state.t, (stats.used + stats.gated, stats.gated));
         if full {
             marginalize_oldest(state);
         }
+        if self.prior_check.detections.len() > reported {
+            self.reinitialize();
+        }
+        let Some(state) = self.state.as_mut() else {
+            return Ok(());
+        };
         check_health(state)?;
         self.stats.frames += 1;
         self.estimates.push(state.sample(frame.stamp));
@@ -450,6 +481,57 @@ impl Msckf {
         }
         self.record(t, change.as_ref());
         Ok(())
+    }
+
+    /// The reaction to a report of the prior check (module docs): re-estimate `R_CI` and `t_d`
+    /// from the rates, restart the calibration there, and record the attempt. Blocks held fixed
+    /// keep their values; with neither `R_CI` nor `t_d` estimated there is nothing to do.
+    fn reinitialize(&mut self) {
+        let (Some(rates), Some(state)) = (self.rates.as_mut(), self.state.as_mut()) else {
+            return;
+        };
+        let blocks = self.config.estimated_blocks();
+        if !(blocks.rotation || blocks.time_offset) {
+            return;
+        }
+        let settings = &self.config.reinitialization;
+        let old = state.calibration;
+        let reach = settings.search_sigmas * self.prior.sigma_t_d;
+        let range = (old.t_d - reach, old.t_d + reach);
+        // Blocks held fixed keep their values.
+        let outcome = rates.estimate(&state.imu.b_g, range).map(|rates| {
+            let new = Calibration {
+                r_ci: if blocks.rotation {
+                    rates.r_ci
+                } else {
+                    old.r_ci
+                },
+                t_d: if blocks.time_offset {
+                    rates.t_d
+                } else {
+                    old.t_d
+                },
+                ..old
+            };
+            (new, rates)
+        });
+        if let Ok((new, _)) = outcome {
+            let sigmas = (
+                settings.sigma_theta.unwrap_or(self.prior.sigma_theta),
+                settings.sigma_p.unwrap_or(self.prior.sigma_p),
+                settings.sigma_t_d.unwrap_or(self.prior.sigma_t_d),
+            );
+            let on = [blocks.rotation, blocks.translation, blocks.time_offset];
+            restart_calibration(state, new, sigmas, on);
+            self.tracks = Tracks::default();
+            self.ended.clear();
+            rates.clear();
+        }
+        self.reinitializations.push(Reinitialization {
+            t: state.t,
+            old,
+            outcome,
+        });
     }
 
     fn process_global_pose(&mut self, pose: &GlobalPose) -> Result<(), FilterError> {

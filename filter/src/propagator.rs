@@ -59,10 +59,11 @@ pub fn propagate_state(
     Ok(())
 }
 
-/// [`propagate_state`] through `samples` nominally `period` seconds apart, with the noise of
-/// `checks.gap_noise` over every sample interval longer than twice the period (an IMU gap) and
-/// `noise` elsewhere (`vicalib_shared::imu::ImuChecks::gap_noise` gives the formula). Chaining
-/// the pieces gives the same mean and transition as one call.
+/// [`propagate_state`] through `samples` nominally `period` seconds apart, each sample interval
+/// longer than twice the period (an IMU gap) with the noise `checks.gap_noise` gives it (the
+/// Brownian-bridge variance of the unmeasured motion, `vicalib_shared::imu::ImuChecks::gap_noise`
+/// gives the formula) and `noise` elsewhere. Chaining the pieces gives the same mean and transition
+/// as one call.
 pub fn propagate_across_gaps(
     state: &mut FilterState,
     samples: &[ImuSample],
@@ -75,15 +76,15 @@ pub fn propagate_across_gaps(
         .partition_point(|s| s.t <= state.t)
         .saturating_sub(1);
     let last = samples.partition_point(|s| s.t < t_b).min(samples.len());
-    let gap_noise = checks.gap_noise(noise);
     for pair in samples[first..last.max(first)].windows(2) {
         let (s0, s1) = (pair[0].t, pair[1].t);
         if s1 - s0 <= 2.0 * period || s1 <= state.t {
             continue;
         }
-        let start = s0.max(state.t);
+        let (start, end) = (s0.max(state.t), s1.min(t_b));
         propagate_state(state, samples, start, noise, fej)?;
-        propagate_state(state, samples, s1.min(t_b), &gap_noise, fej)?;
+        let gap_noise = checks.gap_noise(noise, samples, period, (start, end));
+        propagate_state(state, samples, end, &gap_noise, fej)?;
     }
     propagate_state(state, samples, t_b, noise, fej)
 }

@@ -9,6 +9,8 @@ use common::{faulty_dataset, CLEAN_BOUNDS};
 use vicalib_filter::{feed_dataset, msckf::start_for, FilterError, Msckf, MsckfConfig};
 use vicalib_shared::dataset::Dataset;
 use vicalib_shared::estimate::{evaluate, FinalCalibrationError, RunHistory};
+use vicalib_shared::geometry::Vec3;
+use vicalib_shared::imu::{interpolate, screen_all, ImuSample};
 use vicalib_shared::sim::{FaultConfig, Interval, OutlierBurst, Saturation};
 
 /// Length of every run (s): the clean bounds are those of a 40 s run.
@@ -86,11 +88,11 @@ fn a_short_imu_gap_is_propagated_across() {
     assert!((report.longest_gap - 0.2025).abs() < 1e-6, "{report:?}");
 }
 
-/// A 0.9 s gap on the random motion is bridged: the state after it is off by more than its
-/// covariance, so for a few seconds the gate rejects most features, which the rejection check
-/// reports, and then the filter recovers: the final calibration is within the clean bounds.
+/// A 0.9 s gap on the random motion is bridged: the line through the samples around it and the
+/// bridge noise keep the state consistent with the features after it (no rejections reported), and
+/// the final calibration is within the clean bounds.
 #[test]
-fn a_gap_near_a_second_is_bridged_with_the_rejections_after_it_reported() {
+fn a_gap_near_a_second_is_bridged() {
     let data = faulty_dataset(
         DURATION,
         FaultConfig {
@@ -98,19 +100,10 @@ fn a_gap_near_a_second_is_bridged_with_the_rejections_after_it_reported() {
             ..FaultConfig::default()
         },
     );
-    let (mut filter, result) = run(&data, &MsckfConfig::default());
-    result.expect("bridged without error");
-    filter.health().expect("healthy");
-    assert_eq!(filter.imu_report().gaps, 1);
-    let t0 = data.imu[0].t;
-    let first = *filter
-        .inconsistencies()
-        .first()
-        .expect("rejections reported");
-    assert!(first.t - t0 > 15.9, "{first:?}");
-    final_errors(&mut filter, &data)
-        .within(CLEAN_BOUNDS)
-        .unwrap();
+    let filter = survives(&data, &MsckfConfig::default());
+    let report = filter.imu_report();
+    assert_eq!(report.gaps, 1);
+    assert!((report.longest_gap - 0.9025).abs() < 1e-6, "{report:?}");
 }
 
 #[test]
@@ -175,12 +168,11 @@ fn a_burst_of_ten_percent_outlier_tracks_is_gated() {
     assert!(faulty > clean + 100, "rejected {faulty}, clean {clean}");
 }
 
-#[test]
-fn saturated_samples_are_detected_dropped_and_bridged() {
-    // An IMU whose range the motion's peaks exceed (the largest 0.2% of readings per sensor) after
-    // the first second.
+/// Random motion from an IMU whose range the motion's peaks exceed (the largest 0.2% of readings
+/// per sensor) after the first second, and the filter's settings with that range.
+fn saturated() -> (Dataset, MsckfConfig) {
     let clean = faulty_dataset(DURATION, FaultConfig::default());
-    let range = |f: fn(&vicalib_shared::imu::ImuSample) -> [f64; 3]| {
+    let range = |f: fn(&ImuSample) -> [f64; 3]| {
         let mut v: Vec<f64> = clean.imu.iter().flat_map(f).map(f64::abs).collect();
         v.sort_by(f64::total_cmp);
         v[v.len() - v.len() / 500]
@@ -201,13 +193,13 @@ fn saturated_samples_are_detected_dropped_and_bridged() {
     let mut config = MsckfConfig::default();
     config.imu_checks.gyro_range = Some(gyro_range);
     config.imu_checks.accel_range = Some(accel_range);
-    // Survives; the final translation error (8 mm on this seed) is outside the clean 5 mm.
-    let (filter, f) = survives_with_errors(&data, &config);
-    eprintln!(
-        "final calibration error with saturated peaks: {f:?}, {:?}",
-        filter.imu_report()
-    );
-    f.within((0.5, 0.02, 2e-3)).unwrap();
+    (data, config)
+}
+
+#[test]
+fn saturated_samples_are_detected_dropped_and_bridged() {
+    let (data, config) = saturated();
+    let filter = survives(&data, &config);
     let report = filter.imu_report();
     assert!(report.saturated > 20, "{report:?}");
     assert!(report.gaps >= 1);
@@ -228,29 +220,49 @@ fn a_frozen_imu_is_detected_dropped_and_bridged() {
     assert_eq!(filter.imu_report().gaps, 1);
 }
 
+/// The prior 10 sigma off (40 deg, 0.87 m, 0.2 s) is reported within 3 s; each report
+/// re-initializes `R_CI` and `t_d` from the angular rates (the first, with too few rates yet,
+/// fails and is recorded), and the restarted calibration converges within the clean bounds.
 #[test]
-fn a_calibration_prior_far_outside_its_sigma_is_reported() {
+fn a_calibration_prior_far_outside_its_sigma_is_reported_and_reinitialized() {
     let data = faulty_dataset(
-        20.0,
+        DURATION,
         FaultConfig {
             initial_calibration_offset_sigma: 10.0,
             ..FaultConfig::default()
         },
     );
-    let (filter, result) = run(&data, &MsckfConfig::default());
+    let (mut filter, result) = run(&data, &MsckfConfig::default());
     result.expect("the filter runs on");
-    let detections = filter.inconsistencies();
+    filter.health().expect("healthy");
+    let t0 = data.imu[0].t;
+    let detections = filter.inconsistencies().to_vec();
     let first = detections.first().expect("the inconsistency is reported");
+    assert!(first.t - t0 < 3.0 && first.rejected > 0.9, "{first:?}");
+    let reinitialized = filter.reinitializations().to_vec();
+    assert_eq!(reinitialized.len(), detections.len());
     assert!(
-        first.t - data.imu[0].t < 3.0 && first.rejected > 0.9,
-        "{first:?}"
+        reinitialized.iter().any(|r| r.outcome.is_ok()),
+        "{reinitialized:?}"
     );
-    // It keeps being reported while the prior stays contradicted.
-    assert!(detections.len() >= 3, "{detections:?}");
+    let f = final_errors(&mut filter, &data);
+    eprintln!(
+        "final calibration error {f:?}, {} reports",
+        detections.len()
+    );
+    f.within(CLEAN_BOUNDS).unwrap();
+    // Without the reaction the filter only reports, and never recovers.
+    let config = MsckfConfig {
+        reinitialize_on_inconsistency: false,
+        ..MsckfConfig::default()
+    };
+    let (mut filter, _) = run(&data, &config);
+    assert!(filter.inconsistencies().len() >= 3 && filter.reinitializations().is_empty());
+    assert!(final_errors(&mut filter, &data).rotation_deg > 10.0);
 }
 
 /// The numbers quoted in docs/RELIABILITY.md ("Sensor faults") for the filter: the final
-/// calibration errors after each fault. About 10 s:
+/// calibration errors after each fault, and the re-initializations after the wrong prior. About 15 s:
 /// `cargo test -p vicalib-filter --release --test faults -- --ignored --nocapture`.
 #[test]
 #[ignore]
@@ -310,7 +322,7 @@ fn print_the_final_errors_after_each_fault() {
         let (mut filter, result) = run(&data, &MsckfConfig::default());
         let f = final_errors(&mut filter, &data);
         println!(
-            "{name}: {result:?}; rotation {:.3} deg, translation {:.4} m, time offset {:.2e} s; {} reports, first (s, share) {:?}",
+            "{name}: {result:?}; rotation {:.3} deg, translation {:.4} m, time offset {:.2e} s; {} reports, first (s, share) {:?}; re-initializations {:?}",
             f.rotation_deg,
             f.translation_norm_m,
             f.time_offset_s,
@@ -318,7 +330,103 @@ fn print_the_final_errors_after_each_fault() {
             filter
                 .inconsistencies()
                 .first()
-                .map(|d| (d.t - data.imu[0].t, d.rejected))
+                .map(|d| (d.t - data.imu[0].t, d.rejected)),
+            filter
+                .reinitializations()
+                .iter()
+                .map(|r| (r.t - data.imu[0].t, r.outcome.is_ok()))
+                .collect::<Vec<_>>()
+        );
+    }
+    let data = faulty_dataset(
+        DURATION,
+        FaultConfig {
+            initial_calibration_offset_sigma: 10.0,
+            ..FaultConfig::default()
+        },
+    );
+    let config = MsckfConfig {
+        reinitialize_on_inconsistency: false,
+        ..MsckfConfig::default()
+    };
+    let (mut filter, _) = run(&data, &config);
+    let f = final_errors(&mut filter, &data);
+    let truth = data.sensor.calibration_truth.unwrap();
+    println!(
+        "prior 10 sigma off, no re-initialization: rotation {:.3} deg, translation {:.4} m, time offset {:.2e} s; {} reports",
+        f.rotation_deg,
+        f.translation_norm_m,
+        f.time_offset_s,
+        filter.inconsistencies().len()
+    );
+    let (filter, _) = run(&data, &MsckfConfig::default());
+    for r in filter.reinitializations() {
+        let t = r.t - data.imu[0].t;
+        match &r.outcome {
+            Ok((c, e)) => println!(
+                "re-initialization at {t:.2} s: rotation off {:.2} deg, t_d off {:.4} s (correlation {:.3}, {} rate pairs)",
+                vicalib_shared::geometry::rotation_error(&truth.r_ci, &c.r_ci)
+                    .norm()
+                    .to_degrees(),
+                c.t_d - truth.t_d,
+                e.correlation,
+                e.pairs
+            ),
+            Err(e) => println!("re-initialization at {t:.2} s failed: {e}"),
+        }
+    }
+}
+
+/// The figures of docs/RELIABILITY.md on the saturated IMU: over each gap the screen leaves longer
+/// than 10 ms, the error of the integral of the readings (the line through the samples around it)
+/// against the integral of the clean samples, next to the bridge's 1 sigma for the default
+/// `gap_*_walk`; and the final errors with both walks scaled by 0.1, 1 and 10. About 5 s:
+/// `cargo test -p vicalib-filter --release --test faults print_the_saturation_figures -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn print_the_saturation_figures() {
+    let (data, config) = saturated();
+    let clean = faulty_dataset(DURATION, FaultConfig::default());
+    let checks = config.imu_checks;
+    let (kept, _) = screen_all(&data.imu, checks).unwrap();
+    let at = |t: f64| clean.imu.partition_point(|s| s.t < t);
+    for pair in kept.windows(2).filter(|p| p[1].t - p[0].t > 0.01) {
+        let (s0, s1) = (pair[0], pair[1]);
+        let trapezoid = |f: &dyn Fn(&ImuSample) -> Vec3, samples: &[ImuSample]| {
+            samples
+                .windows(2)
+                .map(|w| (f(&w[0]) + f(&w[1])) * 0.5 * (w[1].t - w[0].t))
+                .sum::<Vec3>()
+        };
+        let fine: Vec<ImuSample> = (0..=200)
+            .map(|j| interpolate(&kept, s0.t + (s1.t - s0.t) * j as f64 / 200.0).unwrap())
+            .collect();
+        let truth = &clean.imu[at(s0.t)..=at(s1.t)];
+        let error =
+            |f: &dyn Fn(&ImuSample) -> Vec3| (trapezoid(f, &fine) - trapezoid(f, truth)).norm();
+        let bridge = ((s1.t - s0.t).powi(3) / 12.0).sqrt();
+        println!(
+            "gap {:.4} s: angle error {:.2e} rad (bridge sigma {:.2e}), velocity error {:.2e} m/s (bridge sigma {:.2e})",
+            s1.t - s0.t,
+            error(&|s| s.w),
+            checks.gap_gyro_walk * bridge,
+            error(&|s| s.a),
+            checks.gap_accel_walk * bridge,
+        );
+    }
+    for scale in [0.1, 1.0, 10.0] {
+        let mut scaled = config.clone();
+        scaled.imu_checks.gap_gyro_walk *= scale;
+        scaled.imu_checks.gap_accel_walk *= scale;
+        let (mut filter, result) = run(&data, &scaled);
+        let f = final_errors(&mut filter, &data);
+        println!(
+            "walks x {scale}: {result:?}; rotation {:.4} deg, translation {:.4} m, time offset {:.2e} s; {} reports; {:?}",
+            f.rotation_deg,
+            f.translation_norm_m,
+            f.time_offset_s,
+            filter.inconsistencies().len(),
+            filter.imu_report()
         );
     }
 }

@@ -4,6 +4,7 @@
 //! `R_IG = Exp(-dtheta) R_IG_hat`; time offset `t_d = t_C - t_I`; error-state order in [`state::index`].
 
 pub mod atomic;
+pub mod calibration_init;
 pub mod dataset;
 pub mod estimate;
 pub mod geometry;

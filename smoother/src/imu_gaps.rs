@@ -1,24 +1,20 @@
 //! The IMU noise of a keyframe interval that crosses a gap left by missing, saturated or frozen
 //! samples (screened out by `run_smoother`, `vicalib_shared::imu::ImuScreen`).
 //!
-//! Across a gap the preintegrated readings are the interpolant of the samples around it, not
-//! measurements, so the interval is integrated with the densities raised by the unmeasured motion,
-//! `sigma^2 + q^2` ([`ImuChecks::gap_noise`], the same model as the filter's): over a gap of length
-//! `T` the preintegrated rotation and velocity covariances grow by `(sigma_g^2 + q_g^2) T` and
-//! `(sigma_a^2 + q_a^2) T`. The whole keyframe interval (one camera period) takes the raised
-//! densities, a small overstatement next to the gap's own. A gap is a sample spacing above twice
-//! the recording's nominal one (its first spacing, `Smoother`'s `imu_period`).
+//! Across a gap the preintegrated readings are the line through the samples around it, not
+//! measurements, so the interval is integrated with the densities raised by the unmeasured motion
+//! ([`ImuChecks::gap_noise`], the same model as the filter's): over a gap of length `T` the
+//! preintegrated rotation and velocity covariances grow by `q_g^2 T^3 / 12` and `q_a^2 T^3 / 12`
+//! (a Brownian bridge). The whole keyframe interval (one camera period) takes one raised density,
+//! which spreads the gap's variance over the interval. A gap is a sample spacing above twice the
+//! recording's nominal one (its first spacing, `Smoother`'s `imu_period`).
 
-use vicalib_shared::imu::{ImuChecks, ImuNoise, ImuSample};
+use vicalib_shared::imu::{gaps_within, ImuChecks, ImuNoise, ImuSample};
 
 /// Whether the samples between `t0` and `t1` leave a gap, a spacing above `2 period` (module docs;
 /// `period` is the recording's, not the first spacing of `samples`, which a stream prunes).
 pub(crate) fn crosses_gap(samples: &[ImuSample], period: f64, t0: f64, t1: f64) -> bool {
-    let from = samples.partition_point(|s| s.t <= t0).saturating_sub(1);
-    let to = (samples.partition_point(|s| s.t < t1) + 1).min(samples.len());
-    samples[from..to.max(from)]
-        .windows(2)
-        .any(|w| w[1].t - w[0].t > 2.0 * period)
+    gaps_within(samples, period, t0, t1).next().is_some()
 }
 
 /// The noise of the keyframe interval `[t0, t1]` (module docs).
@@ -29,11 +25,7 @@ pub(crate) fn interval_noise(
     noise: &ImuNoise,
     checks: &ImuChecks,
 ) -> ImuNoise {
-    if crosses_gap(samples, period, t0, t1) {
-        checks.gap_noise(noise)
-    } else {
-        *noise
-    }
+    checks.gap_noise(noise, samples, period, (t0, t1))
 }
 
 #[cfg(test)]
@@ -63,7 +55,10 @@ mod tests {
             noise
         );
         let raised = interval_noise(&samples, p, (0.35, 0.65), &noise, &checks);
-        assert_eq!(raised, checks.gap_noise(&noise));
+        // The gap (0.39 s to 0.6 s) adds its bridge variance q^2 T^3 / 12, spread over the 0.3 s.
+        let added = (raised.gyro_noise_density.powi(2) - noise.gyro_noise_density.powi(2)) * 0.3;
+        let bridge = checks.gap_gyro_walk.powi(2) * 0.21f64.powi(3) / 12.0;
+        assert!((added / bridge - 1.0).abs() < 1e-9, "{added} vs {bridge}");
         assert!(raised.gyro_noise_density > noise.gyro_noise_density);
         // A keyframe inside the gap sees it too.
         assert!(crosses_gap(&samples, p, 0.45, 0.5));

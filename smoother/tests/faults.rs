@@ -55,18 +55,19 @@ fn a_short_imu_gap_is_integrated_across_and_the_window_stays_healthy() {
     }
 }
 
-/// A 0.9 s gap on the random motion, integrated across with the raised noise: with the feature
-/// gate the smoother stays within the clean bounds (without it, the features the gap's error makes
-/// wrong pull the window off: 6 deg and 1 m at the end on this seed).
+/// A 0.9 s gap on the random motion, integrated across with the bridge noise: the smoother stays
+/// within the clean bounds with the feature gate and without it.
 #[test]
-fn a_gap_near_a_second_is_integrated_across_with_the_feature_gate() {
+fn a_gap_near_a_second_is_integrated_across_with_or_without_the_feature_gate() {
     let data = random_with_faults(FaultConfig {
         imu_dropouts: vec![interval(15.0, 0.9)],
         ..FaultConfig::default()
     });
-    let report = survives(&data, &gated());
-    assert_eq!(report.imu.gaps, 1);
-    assert!(report.inconsistencies.is_empty(), "{report:?}");
+    for config in [SmootherConfig::default(), gated()] {
+        let report = survives(&data, &config);
+        assert_eq!(report.imu.gaps, 1);
+        assert!(report.inconsistencies.is_empty(), "{report:?}");
+    }
 }
 
 /// The smoother with the chi-squared feature gate at 99%.

@@ -2,7 +2,8 @@
 //!
 //! Over the sample interval `[start.t, end.t]` the readings are the polynomial through its nodes: the
 //! interval's two samples and, when the slice has one, the sample before them (a quadratic, causal:
-//! the filter has that sample), else only the two samples (linear, the first interval of a slice).
+//! the filter has that sample), else only the two samples (linear: the first interval of a slice,
+//! and a gap, where `samples.rs` leaves the sample before out).
 //! Every piece of the interval, and every reading inside it ([`interpolate`](super::interpolate)),
 //! evaluates this one polynomial, so cutting an interval anywhere does not change the model.
 

@@ -8,7 +8,8 @@
 //!
 //! Over the sample interval `[t_k, t_k+1]`, with times `tau` from `t_k` and bias-corrected readings,
 //! the readings are the [`Interpolant`]'s polynomials: the quadratic through the samples at `t_k-1`,
-//! `t_k`, `t_k+1` (linear through the last two on a slice's first interval, where `t_k-1` is missing).
+//! `t_k`, `t_k+1` (linear through the last two on a slice's first interval, where `t_k-1` is missing,
+//! and across a gap).
 //!
 //! - **Rotation.** With the rate `w(tau) = A + B tau + C tau^2` (`A = w_k - b_g`), the rotation
 //!   `R(tau) = R_{I(t_k) I(t_k + tau)}` solves `dR/dtau = R [w]x`; its fourth-order Magnus expansion is

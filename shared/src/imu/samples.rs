@@ -68,10 +68,25 @@ fn interpolant(samples: &[ImuSample], k: usize) -> Result<Interpolant, ImuError>
         Some(previous) if !is_later(start, previous) => {
             return Err(ImuError::UnsortedSamples { index: k })
         }
+        Some(previous) if is_gap(previous, start, end) => None,
         previous => previous,
     };
     Ok(Interpolant::new(previous, start, end))
 }
+
+/// Whether the interval `[start, end]` is a gap: longer than [`GAP_RATIO`] times the spacing before
+/// it. Its readings are then the line through its two samples. The quadratic takes its curvature from
+/// the sample `h` before the interval: across an interval of length `T >> h` a noise `n` on the
+/// interval's first sample enters the integral of the readings as `n T^2 / (6 h)` (2.7 s times `n`
+/// over a 0.2 s gap at 400 Hz), while the line weighs each node's noise by `T / 2` (0.1 s).
+fn is_gap(previous: &ImuSample, start: &ImuSample, end: &ImuSample) -> bool {
+    end.t - start.t > GAP_RATIO * (start.t - previous.t)
+}
+
+/// A sample interval longer than this many times the one before it is a gap ([`is_gap`]): above
+/// timestamp jitter, below the ratio 2 of one dropped sample (the dataset's gap warning also starts
+/// at 1.5 periods).
+const GAP_RATIO: f64 = 1.5;
 
 /// `Ok` when `t` lies within the samples' time span (false for NaN).
 fn check_range(samples: &[ImuSample], t: f64) -> Result<(), ImuError> {
@@ -122,8 +137,8 @@ mod tests {
 
     #[test]
     fn interpolation_is_quadratic_after_the_first_interval_and_exact_at_sample_times() {
-        let s = [0.0, 0.3, 0.5, 1.0].map(on_quadratic);
-        for t in [0.31, 0.45, 0.5, 0.77, 0.99] {
+        let s = [0.0, 0.3, 0.55, 0.85].map(on_quadratic);
+        for t in [0.31, 0.45, 0.55, 0.77, 0.84] {
             let (got, want) = (interpolate(&s, t).unwrap(), on_quadratic(t));
             assert_eq!(got.t, t);
             assert!((got.w - want.w).norm() < 1e-14, "{t}");
@@ -136,6 +151,26 @@ mod tests {
         for sample in &s {
             assert_eq!(interpolate(&s, sample.t).unwrap(), *sample);
         }
+    }
+
+    #[test]
+    fn across_a_gap_the_readings_are_the_line_through_its_samples() {
+        // Spacings 0.1, 0.1, then 0.16 (above 1.5 times 0.1: a gap), then 0.1 after it.
+        let s = [0.0, 0.1, 0.2, 0.36, 0.46].map(on_quadratic);
+        let line = |t: f64| s[2].w.lerp(&s[3].w, (t - s[2].t) / (s[3].t - s[2].t));
+        for t in [0.21, 0.3, 0.35] {
+            assert!(
+                (interpolate(&s, t).unwrap().w - line(t)).norm() < 1e-14,
+                "{t}"
+            );
+        }
+        // The intervals before and after it are quadratic (the one after uses the gap's start).
+        for t in [0.15, 0.4] {
+            assert!((interpolate(&s, t).unwrap().w - on_quadratic(t).w).norm() < 1e-14);
+        }
+        // 0.15 after 0.1 is not a gap.
+        let s = [0.0, 0.1, 0.2, 0.35].map(on_quadratic);
+        assert!((interpolate(&s, 0.3).unwrap().w - on_quadratic(0.3).w).norm() < 1e-14);
     }
 
     #[test]

@@ -70,7 +70,8 @@ impl SmoothSignal {
 }
 
 /// Smooth random measurements on `[t0, t1]` at about 400 Hz, with jittered (non-uniform) spacing;
-/// the first and last samples lie at `t0` and `t1`.
+/// the first and last samples lie at `t0` and `t1`. The jitter (up to 0.1 periods) keeps every
+/// spacing below 1.5 times the one before it, so no interval is a gap (`samples::is_gap`).
 pub fn random_samples(rng: &mut ChaCha8Rng, t0: f64, t1: f64) -> Vec<ImuSample> {
     let w_offset = random_vec3(rng, 0.5);
     let w = SmoothSignal::random(rng, w_offset, 1.0);
@@ -82,7 +83,7 @@ pub fn random_samples(rng: &mut ChaCha8Rng, t0: f64, t1: f64) -> Vec<ImuSample> 
         .map(|k| t0 + (t1 - t0) * k as f64 / count as f64)
         .collect();
     for t in times.iter_mut().take(count).skip(1) {
-        *t += rng.random_range(-0.3..0.3) * period;
+        *t += rng.random_range(-0.1..0.1) * period;
     }
     times
         .into_iter()

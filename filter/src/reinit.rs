@@ -1,0 +1,176 @@
+//! The filter's reaction to an inconsistent calibration (`[msckf] reinitialize_on_inconsistency`):
+//! when the rejection check reports, `R_CI` and `t_d` are re-estimated from the angular rates of
+//! the last seconds (`vicalib_shared::calibration_init`), `p_CI` is kept, and the calibration
+//! restarts from there: its covariance reset to the [`ReinitializationConfig`] sigmas, its
+//! cross-covariances with the IMU state zeroed, the clones and tracks (made with the rejected
+//! calibration, whose `t_d` set the clones' times) dropped. The IMU state and its covariance are
+//! kept. Every attempt is recorded ([`Reinitialization`]).
+
+use crate::state::{FilterState, CLONES};
+use serde::{Deserialize, Serialize};
+use vicalib_shared::calibration_init::{InitError, RateCalibration};
+use vicalib_shared::state::{index, Calibration};
+
+/// Settings of the re-initialization (`reinitialization` of the filter's configuration).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReinitializationConfig {
+    /// Seconds of camera rates and IMU samples kept for it. Default 6.
+    pub history: f64,
+    /// Half-width of the `t_d` search around the current estimate, in prior sigmas of `t_d`.
+    /// Default 20 (the prior can be 10 sigma off, and the correlation needs room on both sides).
+    pub search_sigmas: f64,
+    /// Sigmas of the restarted calibration: rotation (rad), translation (m), time offset (s);
+    /// `None`: the prior's. Defaults 0.3 rad and 0.05 s, the accuracy of the rate initializer with
+    /// 1 px noise at 10 Hz (translation parallax limits it: within 14 deg and 52 ms in
+    /// `calibration_init`'s tests), and 1 m for `p_CI`, which is not re-estimated (its error is
+    /// whatever the rejected prior's was; a lever arm is rarely longer).
+    pub sigma_theta: Option<f64>,
+    pub sigma_p: Option<f64>,
+    pub sigma_t_d: Option<f64>,
+}
+
+impl Default for ReinitializationConfig {
+    fn default() -> Self {
+        Self {
+            history: 6.0,
+            search_sigmas: 20.0,
+            sigma_theta: Some(0.3),
+            sigma_p: Some(1.0),
+            sigma_t_d: Some(0.05),
+        }
+    }
+}
+
+impl ReinitializationConfig {
+    pub fn validate(&self) -> Result<(), String> {
+        let values = [
+            ("reinitialization.history", Some(self.history)),
+            ("reinitialization.search_sigmas", Some(self.search_sigmas)),
+            ("reinitialization.sigma_theta", self.sigma_theta),
+            ("reinitialization.sigma_p", self.sigma_p),
+            ("reinitialization.sigma_t_d", self.sigma_t_d),
+        ];
+        for (key, value) in values {
+            if let Some(v) = value.filter(|v| !(v.is_finite() && *v > 0.0)) {
+                return Err(format!("{key} must be a positive number, got {v}"));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// One re-initialization attempt: at IMU time `t`, the calibration before it and the estimate
+/// from the rates (or why there was none; the filter then runs on unchanged).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Reinitialization {
+    pub t: f64,
+    pub old: Calibration,
+    pub outcome: Result<(Calibration, RateCalibration), InitError>,
+}
+
+/// Restarts the calibration of `state` at `calibration` with the sigmas `(theta, p, t_d)` on the
+/// blocks that are estimated (`estimated[0..3]`: rotation, translation, time offset): calibration
+/// rows and columns of the covariance set to that diagonal, clones removed (their rows and
+/// columns dropped, as marginalizing them does).
+pub fn restart_calibration(
+    state: &mut FilterState,
+    calibration: Calibration,
+    (theta, p, t_d): (f64, f64, f64),
+    estimated: [bool; 3],
+) {
+    state.calibration = calibration;
+    state.clones.clear();
+    let mut covariance = state
+        .covariance
+        .view((0, 0), (CLONES, CLONES))
+        .clone_owned();
+    let blocks = [
+        (index::THETA_C, 3, theta, estimated[0]),
+        (index::P_CI, 3, p, estimated[1]),
+        (index::TD, 1, t_d, estimated[2]),
+    ];
+    for (offset, len, sigma, on) in blocks {
+        covariance.rows_mut(offset, len).fill(0.0);
+        covariance.columns_mut(offset, len).fill(0.0);
+        if on {
+            for i in offset..offset + len {
+                covariance[(i, i)] = sigma * sigma;
+            }
+        }
+    }
+    state.covariance = covariance;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::state::{PoseClone, CLONE_DIM};
+    use nalgebra::DMatrix;
+    use vicalib_shared::geometry::{exp_so3, Rot3, Vec3};
+    use vicalib_shared::sensors::ImuPose;
+    use vicalib_shared::state::ImuState;
+
+    #[test]
+    fn settings_must_be_positive() {
+        assert!(ReinitializationConfig::default().validate().is_ok());
+        let bad = ReinitializationConfig {
+            sigma_p: Some(-1.0),
+            ..ReinitializationConfig::default()
+        };
+        let message = bad.validate().unwrap_err();
+        assert!(message.contains("reinitialization.sigma_p"), "{message}");
+    }
+
+    #[test]
+    fn the_restart_keeps_the_imu_block_and_resets_the_calibration() {
+        let n = CLONES + 2 * CLONE_DIM;
+        let a = DMatrix::from_fn(n, n, |i, j| ((i * 7 + j * 3) % 11) as f64 * 0.1);
+        let p0 = &a * a.transpose() + DMatrix::identity(n, n);
+        let imu = ImuState::at_rest(Rot3::identity(), Vec3::zeros());
+        let old = Calibration {
+            r_ci: Rot3::identity(),
+            p_ci: Vec3::zeros(),
+            t_d: 0.2,
+        };
+        let mut state = FilterState::new(
+            1.0,
+            imu,
+            old,
+            p0.view((0, 0), (CLONES, CLONES)).clone_owned(),
+        );
+        let pose = ImuPose {
+            r_ig: Rot3::identity(),
+            p_gi: Vec3::zeros(),
+        };
+        state.clones.push_back(PoseClone::at_rest(0, pose));
+        state.clones.push_back(PoseClone::at_rest(1, pose));
+        state.covariance = p0.clone();
+        let new = Calibration {
+            r_ci: exp_so3(&Vec3::new(0.1, 0.0, 0.0)),
+            p_ci: Vec3::new(0.1, 0.0, 0.0),
+            t_d: 0.04,
+        };
+        restart_calibration(&mut state, new, (0.04, 1.0, 0.02), [true, true, false]);
+        assert_eq!(state.calibration, new);
+        assert!(state.clones.is_empty());
+        let p = &state.covariance;
+        assert_eq!(p.shape(), (CLONES, CLONES));
+        assert_eq!(p.view((0, 0), (15, 15)), p0.view((0, 0), (15, 15)));
+        assert_eq!(p.view((0, 15), (15, 7)).norm(), 0.0);
+        assert_eq!(p.view((15, 0), (7, 15)).norm(), 0.0);
+        let diagonal: Vec<f64> = (15..22).map(|i| p[(i, i)]).collect();
+        let expected = [0.0016, 0.0016, 0.0016, 1.0, 1.0, 1.0, 0.0];
+        assert!(
+            diagonal
+                .iter()
+                .zip(expected)
+                .all(|(a, b)| (a - b).abs() < 1e-15),
+            "{diagonal:?}"
+        );
+        assert_eq!(
+            p.view((15, 15), (7, 7)).norm_squared(),
+            expected.iter().map(|v| v * v).sum::<f64>()
+        );
+    }
+}
