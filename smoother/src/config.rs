@@ -49,6 +49,12 @@ pub struct SmootherConfig {
     /// Detection of an estimate the data contradict, from the rejections of `feature_gate`
     /// (`vicalib_shared::rejection`; nothing is tested without a gate).
     pub prior_check: RejectionCheckConfig,
+    /// At the first report of `prior_check`, remove the initial calibration prior (centred on the
+    /// guess the data contradict) from the marginalization prior (`Prior::remove_initial_calibration`),
+    /// so that it no longer pulls the estimate toward that guess. Default on: it lowers the
+    /// translation bias after a wrong prior and changes nothing without a report
+    /// (docs/RELIABILITY.md).
+    pub drop_prior_on_inconsistency: bool,
 }
 
 impl Default for SmootherConfig {
@@ -70,6 +76,7 @@ impl Default for SmootherConfig {
             monitor: InformationMonitorConfig::default(),
             imu_checks: ImuChecks::default(),
             prior_check: RejectionCheckConfig::default(),
+            drop_prior_on_inconsistency: true,
         }
     }
 }

@@ -128,6 +128,64 @@ mod tests {
         dx
     }
 
+    /// The initial calibration prior removed from a prior that went through `MARGINALIZED`
+    /// marginalizations equals the prior marginalized at the same estimates from an initial prior
+    /// without it (`Prior::remove_initial_calibration`: the term passes through unchanged).
+    #[test]
+    fn removing_the_initial_calibration_prior_equals_never_having_had_it() {
+        let data = support::simulate(&support::Synthetic {
+            duration: 2.5,
+            ..support::Synthetic::default()
+        });
+        let config = SmootherConfig::default();
+        let mut smoother = Smoother::new(&data, &config).unwrap();
+        let mut without: Option<Prior> = None;
+        let mut marginalized = 0;
+        for frame in &data.frames {
+            if !smoother.add_frame(frame).unwrap() {
+                continue;
+            }
+            let without = without.get_or_insert_with(|| {
+                let mut prior = smoother.window.as_ref().unwrap().prior.clone();
+                let mut calibration = prior.h.view_mut(
+                    (KEYFRAME_DIM, KEYFRAME_DIM),
+                    (CALIBRATION_DIM, CALIBRATION_DIM),
+                );
+                calibration.fill(0.0);
+                prior
+            });
+            smoother.solve().unwrap();
+            if smoother.window_len() == config.window {
+                let mut other = smoother.window.clone().unwrap();
+                other.prior = without.clone();
+                marginalize_oldest(&smoother.context(), &mut other).unwrap();
+                *without = other.prior;
+                smoother.marginalize_if_full().unwrap();
+                marginalized += 1;
+                if marginalized == MARGINALIZED {
+                    break;
+                }
+            }
+        }
+
+        assert_eq!(marginalized, MARGINALIZED);
+        let (Some(window), Some(without)) = (&smoother.window, without) else {
+            panic!("no window");
+        };
+        let mut removed = window.prior.clone();
+        removed.remove_initial_calibration(&data.sensor.calibration_initial);
+        assert_eq!(removed.blocks, without.blocks);
+        let e_h = relative_error(&removed.h, &without.h);
+        let e_g = (&removed.g - &without.g).norm() / without.g.norm();
+        // The term is not negligible: it changes the prior far above the tolerance.
+        let change = relative_error(&window.prior.h, &without.h);
+        assert!(
+            e_h < 1e-9 && change > 1e-6,
+            "Hessian: {e_h:e}, the term {change:e}"
+        );
+        assert!(e_g < 1e-7, "gradient: relative error {e_g:e}");
+    }
+
     #[test]
     fn the_prior_is_the_schur_complement_of_the_window() {
         let data = support::simulate(&support::Synthetic {

@@ -22,7 +22,7 @@
 
 use crate::config::StateSigma;
 use crate::linear::symmetric_eigen;
-use crate::window::{Window, CALIBRATION_DIM, KEYFRAME_DIM};
+use crate::window::{Window, CALIBRATION_DIM, KEYFRAME_DIM, TD};
 use nalgebra::{DMatrix, DVector};
 use vicalib_shared::dataset::CalibrationPrior;
 use vicalib_shared::geometry::{right_jacobian, right_jacobian_inv, rotation_error, Mat3, Vec3};
@@ -41,6 +41,14 @@ impl PriorBlock {
         match self {
             Self::Keyframe { id, .. } => window.position(*id).map(|i| KEYFRAME_DIM * i),
             Self::Calibration { .. } => Some(window.calibration_offset()),
+        }
+    }
+
+    /// Dimension of the block's error state.
+    fn dim(&self) -> usize {
+        match self {
+            Self::Keyframe { .. } => KEYFRAME_DIM,
+            Self::Calibration { .. } => CALIBRATION_DIM,
         }
     }
 
@@ -99,6 +107,19 @@ pub(crate) fn congruence_3x3(m: &mut DMatrix<f64>, o: usize, r: &Mat3) {
     m.fixed_columns_mut::<3>(o).copy_from(&cols);
 }
 
+/// The information `diag(1 / sigma^2)` of the calibration prior `[theta_c, p_CI, t_d]`.
+fn calibration_information(calibration: &CalibrationPrior) -> DVector<f64> {
+    let mut information = DVector::zeros(CALIBRATION_DIM);
+    information
+        .fixed_rows_mut::<3>(0)
+        .fill(calibration.sigma_theta.powi(-2));
+    information
+        .fixed_rows_mut::<3>(3)
+        .fill(calibration.sigma_p.powi(-2));
+    information[TD] = calibration.sigma_t_d.powi(-2);
+    information
+}
+
 /// The prior: its blocks (in order), Hessian `h = J^T J`, gradient `g = J^T r` and cost
 /// `r^T r / 2` at the linearization points.
 #[derive(Clone, Debug, PartialEq)]
@@ -137,13 +158,13 @@ impl Prior {
             (index::V, sigma.v),
             (index::BA, sigma.b_a),
             (index::P, sigma.p),
-            (KEYFRAME_DIM, calibration.sigma_theta),
-            (KEYFRAME_DIM + 3, calibration.sigma_p),
         ];
         for (o, s) in sigmas {
             diagonal.fixed_rows_mut::<3>(o).fill(1.0 / (s * s));
         }
-        diagonal[KEYFRAME_DIM + 6] = 1.0 / (calibration.sigma_t_d * calibration.sigma_t_d);
+        diagonal
+            .rows_mut(KEYFRAME_DIM, CALIBRATION_DIM)
+            .copy_from(&calibration_information(calibration));
         Self {
             blocks: vec![
                 PriorBlock::Keyframe { id, lin: *state },
@@ -155,6 +176,54 @@ impl Prior {
             g: DVector::zeros(KEYFRAME_DIM + CALIBRATION_DIM),
             c: 0.0,
         }
+    }
+
+    /// Removes the run's initial calibration prior ([`Prior::initial`]: `calibration`'s guess and
+    /// sigmas) from this prior, however many marginalizations it went through.
+    ///
+    /// That term is `e^T L0 e / 2` with `e = c [-] guess`, `L0 = diag(1 / sigma^2)`, on the
+    /// calibration block only. Marginalization eliminates other states by the Schur complement
+    /// `H_rr - H_rm H_mm^-1 H_mr`, `b_r - H_rm H_mm^-1 b_m`, in which a term on kept states only is
+    /// part of `H_rr` and `b_r` and nothing else: it passes through unchanged. The change of
+    /// coordinates around it ([`Prior::evaluate`] then [`Prior::from_quadratic`], `D` then
+    /// `E = D^-1`) is exact for the prior's own quadratic, and the eigenvalue cut
+    /// ([`residual_form`]) is the identity up to round-off on a positive semi-definite `H`. So the
+    /// prior is the one built without the term plus the term written in the prior's coordinates
+    /// `delta = c [-] lin`. From `R = Exp(-delta) R_lin` and `Log(Exp(a) Exp(b)) = b + Jl^-1(b) a`,
+    /// `Jl^-1(-v) = Jr^-1(v)` (the module's convention),
+    ///
+    /// ```text
+    ///     e = e0 + A delta,   e0 = lin [-] guess,   A = diag(Jr^-1(e0_theta), I_4)
+    /// ```
+    ///
+    /// (exact for the translation and `t_d`, first order for the rotation), which adds
+    /// `A^T L0 A` to the calibration block of `h`, `A^T L0 e0` to its `g` and `e0^T L0 e0 / 2` to
+    /// the cost: this subtracts the first two. The calibration block keeps the linearization point
+    /// it entered with, the guess itself, so `e0 = 0`, `A = I` and the removal is exact. The result
+    /// is cut again ([`residual_form`]), so round-off cannot leave it indefinite; that also gives
+    /// `c` anew, the cost of the residual form (`g^T H^+ g / 2`, with the term's cost gone).
+    pub(crate) fn remove_initial_calibration(&mut self, calibration: &CalibrationPrior) {
+        let mut o = 0;
+        for block in &self.blocks {
+            if let PriorBlock::Calibration { lin } = block {
+                let mut e0 = DVector::zeros(CALIBRATION_DIM);
+                e0.fixed_rows_mut::<3>(0)
+                    .copy_from(&rotation_error(&lin.r_ci, &calibration.guess.r_ci));
+                e0.fixed_rows_mut::<3>(3)
+                    .copy_from(&(lin.p_ci - calibration.guess.p_ci));
+                e0[TD] = lin.t_d - calibration.guess.t_d;
+                let mut a = DMatrix::identity(CALIBRATION_DIM, CALIBRATION_DIM);
+                a.fixed_view_mut::<3, 3>(0, 0)
+                    .copy_from(&right_jacobian_inv(&rotation_of(&e0)));
+                let l0 = DMatrix::from_diagonal(&calibration_information(calibration));
+                let mut h = self.h.view_mut((o, o), (CALIBRATION_DIM, CALIBRATION_DIM));
+                h -= a.transpose() * &l0 * &a;
+                let mut g = self.g.rows_mut(o, CALIBRATION_DIM);
+                g -= a.transpose() * l0 * e0;
+            }
+            o += block.dim();
+        }
+        (self.h, self.g, self.c) = residual_form(&self.h, &self.g);
     }
 
     /// The prior's cost at the current estimates, and (with `jacobians`) its Hessian and gradient in

@@ -35,6 +35,9 @@ pub struct FaultReport {
     pub gate_rejected: usize,
     /// Detections of an estimate the data contradict.
     pub inconsistencies: Vec<Inconsistency>,
+    /// IMU time at which the initial calibration prior was removed on the first detection
+    /// (`drop_prior_on_inconsistency`); `None` if it was not.
+    pub prior_dropped: Option<f64>,
 }
 
 /// A smoother run with what it met on the way.
@@ -88,6 +91,7 @@ pub fn run_smoother_detailed(
         gate_tested,
         gate_rejected,
         inconsistencies: smoother.inconsistencies().to_vec(),
+        prior_dropped: smoother.prior_dropped(),
     };
     Ok(SmootherRun {
         history,

@@ -117,6 +117,8 @@ pub struct Smoother<'a> {
     /// Features tested and rejected by the chi-squared gate (`features.rs`), over the run.
     gate_count: GateCount,
     rejections: RejectionCheck,
+    /// IMU time at which the initial calibration prior was removed (`drop_prior_on_inconsistency`).
+    prior_dropped: Option<f64>,
 }
 
 impl<'a> Smoother<'a> {
@@ -168,6 +170,7 @@ impl<'a> Smoother<'a> {
             last_joint_covariance: None,
             gate_count: (0, 0),
             rejections: RejectionCheck::default(),
+            prior_dropped: None,
         })
     }
 
@@ -289,7 +292,24 @@ impl<'a> Smoother<'a> {
         self.gate_count.0 += tested;
         self.gate_count.1 += rejected;
         let check = &self.config.prior_check;
+        let reported = self.rejections.detections.len();
         self.rejections.record(check, t, (tested, rejected));
+        if self.rejections.detections.len() > reported {
+            self.drop_calibration_prior(t);
+        }
+    }
+
+    /// On a report that the data contradict the estimate, removes the initial calibration prior
+    /// from the marginalization prior, once (`drop_prior_on_inconsistency`): centred on a guess
+    /// the data reject, it would otherwise keep pulling the calibration toward it.
+    fn drop_calibration_prior(&mut self, t: f64) {
+        let Some(window) = self.window.as_mut() else {
+            return;
+        };
+        if self.config.drop_prior_on_inconsistency && self.prior_dropped.is_none() {
+            window.prior.remove_initial_calibration(&self.initial);
+            self.prior_dropped = Some(t);
+        }
     }
 
     /// Solves the window (Levenberg-Marquardt, [`crate::solver`]), holding the directions of the
@@ -397,6 +417,12 @@ impl<'a> Smoother<'a> {
     /// Every detection of an estimate the data contradict (`vicalib_shared::rejection`).
     pub fn inconsistencies(&self) -> &[Inconsistency] {
         &self.rejections.detections
+    }
+
+    /// IMU time at which the initial calibration prior was removed, if it was
+    /// (`drop_prior_on_inconsistency`).
+    pub fn prior_dropped(&self) -> Option<f64> {
+        self.prior_dropped
     }
 
     /// Keyframes in the window.

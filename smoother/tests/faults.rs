@@ -7,6 +7,7 @@ mod support;
 use support::{random_with_faults, CLEAN_BOUNDS};
 use vicalib_shared::dataset::Dataset;
 use vicalib_shared::estimate::{evaluate, FinalCalibrationError};
+use vicalib_shared::geometry::rotation_error;
 use vicalib_shared::sim::{FaultConfig, Interval, OutlierBurst, Saturation};
 use vicalib_smoother::{
     run_smoother_detailed, FaultReport, Smoother, SmootherConfig, SmootherError,
@@ -159,12 +160,14 @@ fn saturated_and_frozen_samples_are_dropped_and_bridged() {
     );
 }
 
-/// With the gate, the smoother reports the prior 10 sigma off and still converges near the truth
-/// (0.12 deg, 17 mm, 1 ms on this seed: outside the clean bounds, inside 10x them), as its
-/// relinearization can. (That data without a fault raise no report, the gap and outlier tests
-/// with the gate assert.)
+/// With the gate, the smoother reports the prior 10 sigma off, removes the initial calibration
+/// prior there (`drop_prior_on_inconsistency`) and converges near the truth by relinearizing. It
+/// does not reach the clean bounds: 0.097 deg, 11.4 mm, 1.0 ms on this seed (with the prior kept
+/// 0.117 deg, 17.2 mm, 1.0 ms; `print_the_final_errors_of_each_handling`), so this asserts 3x
+/// them, which the run with the prior kept fails in translation. (That data without a fault raise
+/// no report, the gap and outlier tests with the gate assert.)
 #[test]
-fn a_calibration_prior_far_outside_its_sigma_is_reported_and_converges_near_the_truth() {
+fn a_calibration_prior_far_outside_its_sigma_is_reported_dropped_and_converges_near_the_truth() {
     let data = random_with_faults(FaultConfig {
         initial_calibration_offset_sigma: 10.0,
         ..FaultConfig::default()
@@ -172,8 +175,9 @@ fn a_calibration_prior_far_outside_its_sigma_is_reported_and_converges_near_the_
     let (f, report) = final_errors(&data, &gated());
     let first = report.inconsistencies.first().expect("reported");
     assert!(first.t - data.imu[0].t < 5.0, "{first:?}");
+    assert_eq!(report.prior_dropped, Some(first.t));
     let (rotation, translation, time) = CLEAN_BOUNDS;
-    f.within((10.0 * rotation, 10.0 * translation, 10.0 * time))
+    f.within((3.0 * rotation, 3.0 * translation, 3.0 * time))
         .unwrap();
 }
 
@@ -224,11 +228,19 @@ fn print_the_final_errors_of_each_handling() {
             SmootherConfig::default(),
         ),
         ("prior 10 sigma off, gate", &prior, gated()),
+        (
+            "prior 10 sigma off, gate, prior kept",
+            &prior,
+            SmootherConfig {
+                drop_prior_on_inconsistency: false,
+                ..gated()
+            },
+        ),
     ];
     for (name, data, config) in cases {
         let (f, report) = final_errors(data, &config);
         println!(
-            "{name}: rotation {:.3} deg, translation {:.4} m, time offset {:.2e} s; gate {}/{}, {} reports, first {:?}",
+            "{name}: rotation {:.3} deg, translation {:.4} m, time offset {:.2e} s; gate {}/{}, {} reports, first {:?}, prior dropped at {:?}",
             f.rotation_deg,
             f.translation_norm_m,
             f.time_offset_s,
@@ -238,7 +250,62 @@ fn print_the_final_errors_of_each_handling() {
             report
                 .inconsistencies
                 .first()
-                .map(|d| (d.t - data.imu[0].t, d.rejected))
+                .map(|d| (d.t - data.imu[0].t, d.rejected)),
+            report.prior_dropped.map(|t| t - data.imu[0].t)
         );
+    }
+}
+
+/// The figures of docs/RELIABILITY.md on the removal of the prior 10 sigma off, with the gate,
+/// removed (the default) and kept: the calibration's error and the smallest eigenvalue of each
+/// calibration block's marginal information (window and prior) at the first report, over the
+/// second after it and then every 2 s. About 10 s:
+/// `cargo test -p vicalib-smoother --release --test faults print_the_convergence -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn print_the_convergence_after_a_wrong_prior_is_reported() {
+    let data = random_with_faults(FaultConfig {
+        initial_calibration_offset_sigma: 10.0,
+        ..FaultConfig::default()
+    });
+    let truth = data.sensor.calibration_truth.unwrap();
+    let kept = SmootherConfig {
+        drop_prior_on_inconsistency: false,
+        ..gated()
+    };
+    for (name, config) in [("removed", gated()), ("kept", kept)] {
+        let mut smoother = Smoother::new(&data, &config).unwrap();
+        let t0 = data.imu[0].t;
+        let (mut next, mut reports) = (0.0, 0);
+        for frame in &data.frames {
+            if smoother.step(frame).unwrap().is_none() {
+                continue;
+            }
+            let t = frame.stamp - t0;
+            let reported = smoother.inconsistencies().len() > reports;
+            reports = smoother.inconsistencies().len();
+            let after_first = smoother.inconsistencies().first().map(|d| d.t - t0);
+            let near = after_first.is_some_and(|d| t - d < 1.2);
+            if !(reported || near || t >= next) {
+                continue;
+            }
+            next = t.floor() + 2.0;
+            let c = smoother.calibration().unwrap();
+            let report = smoother.inspect().unwrap().unwrap();
+            let marginal: Vec<String> = report
+                .with_prior
+                .marginal
+                .iter()
+                .map(|b| format!("{} {:.3e}", b.block, b.min_eigenvalue))
+                .collect();
+            println!(
+                "prior {name}, {t:.1} s{}: {:.3} deg, {:.1} mm, {:+.2} ms off; smallest marginal information {}",
+                if reported { " (report)" } else { "" },
+                rotation_error(&truth.r_ci, &c.r_ci).norm().to_degrees(),
+                1e3 * (c.p_ci - truth.p_ci).norm(),
+                1e3 * (c.t_d - truth.t_d),
+                marginal.join(", ")
+            );
+        }
     }
 }
