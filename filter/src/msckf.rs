@@ -484,7 +484,8 @@ impl Msckf {
     }
 
     /// The reaction to a report of the prior check (module docs): re-estimate `R_CI` and `t_d`
-    /// from the rates, restart the calibration there, and record the attempt. Blocks held fixed
+    /// from the rates, restart the calibration there if the guard accepts the candidate
+    /// (`RateComparison::accepts`), else at its current values, and record the attempt. Blocks held fixed
     /// keep their values; with neither `R_CI` nor `t_d` estimated there is nothing to do.
     fn reinitialize(&mut self) {
         let (Some(rates), Some(state)) = (self.rates.as_mut(), self.state.as_mut()) else {
@@ -498,24 +499,29 @@ impl Msckf {
         let old = state.calibration;
         let reach = settings.search_sigmas * self.prior.sigma_t_d;
         let range = (old.t_d - reach, old.t_d + reach);
-        // Blocks held fixed keep their values.
-        let outcome = rates.estimate(&state.imu.b_g, range).map(|rates| {
+        // Blocks held fixed keep their values; the guard compares what would be restarted.
+        let b_g = state.imu.b_g;
+        let outcome = rates.estimate(&b_g, range).and_then(|estimate| {
             let new = Calibration {
                 r_ci: if blocks.rotation {
-                    rates.r_ci
+                    estimate.r_ci
                 } else {
                     old.r_ci
                 },
                 t_d: if blocks.time_offset {
-                    rates.t_d
+                    estimate.t_d
                 } else {
                     old.t_d
                 },
                 ..old
             };
-            (new, rates)
+            let comparison = rates.compare(&b_g, (&old.r_ci, old.t_d), (&new.r_ci, new.t_d))?;
+            Ok((new, estimate, comparison))
         });
-        if let Ok((new, _)) = outcome {
+        // A rejected candidate: the report still says the covariance is wrong, so the
+        // calibration restarts at its current values (`crate::reinit`).
+        if let Ok((candidate, _, comparison)) = outcome {
+            let new = if comparison.accepts() { candidate } else { old };
             let sigmas = (
                 settings.sigma_theta.unwrap_or(self.prior.sigma_theta),
                 settings.sigma_p.unwrap_or(self.prior.sigma_p),

@@ -1,14 +1,24 @@
 //! The filter's reaction to an inconsistent calibration (`[msckf] reinitialize_on_inconsistency`):
 //! when the rejection check reports, `R_CI` and `t_d` are re-estimated from the angular rates of
-//! the last seconds (`vicalib_shared::calibration_init`), `p_CI` is kept, and the calibration
-//! restarts from there: its covariance reset to the [`ReinitializationConfig`] sigmas, its
-//! cross-covariances with the IMU state zeroed, the clones and tracks (made with the rejected
-//! calibration, whose `t_d` set the clones' times) dropped. The IMU state and its covariance are
-//! kept. Every attempt is recorded ([`Reinitialization`]).
+//! the last seconds (`vicalib_shared::calibration_init`) and the calibration restarts: its
+//! covariance reset to the [`ReinitializationConfig`] sigmas, its cross-covariances with the IMU
+//! state zeroed, the clones and tracks (made with the rejected calibration, whose `t_d` set the
+//! clones' times) dropped. The IMU state and its covariance are kept, and so is `p_CI`.
+//!
+//! The guard (`RateComparison::accepts`) decides the values it restarts at: the candidate when
+//! the rates explain it at least twice as well as the current calibration, else the current
+//! values. The report says the covariance is inconsistent with the features either way; what the
+//! guard can tell is only whether the rates favour the candidate's `R_CI` and `t_d` clearly. A
+//! candidate they do not favour never replaces the calibration (a poor candidate can land far
+//! off: 150 to 300 ms in `t_d` late in the fault tests' motion), and a filter left with a
+//! covariance the features contradict keeps gating them and drifts (measured: the first form of
+//! the guard, which left the filter as it was after a rejection, ended 1.0 to 5.3 m off on six
+//! of 20 seeds where doing nothing ends 0.73 to 0.93 m off; docs/RELIABILITY.md). Every attempt is recorded
+//! ([`Reinitialization`]).
 
 use crate::state::{FilterState, CLONES};
 use serde::{Deserialize, Serialize};
-use vicalib_shared::calibration_init::{InitError, RateCalibration};
+use vicalib_shared::calibration_init::{InitError, RateCalibration, RateComparison};
 use vicalib_shared::state::{index, Calibration};
 
 /// Settings of the re-initialization (`reinitialization` of the filter's configuration).
@@ -60,13 +70,22 @@ impl ReinitializationConfig {
     }
 }
 
-/// One re-initialization attempt: at IMU time `t`, the calibration before it and the estimate
-/// from the rates (or why there was none; the filter then runs on unchanged).
+/// One re-initialization attempt: at IMU time `t`, the calibration before it, and the candidate
+/// from the rates with the guard's comparison of the two (or why there was none). Unless the
+/// guard accepted the candidate ([`Reinitialization::accepted`]) the calibration restarted at
+/// its old values; with no candidate (an error) the filter ran on unchanged.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Reinitialization {
     pub t: f64,
     pub old: Calibration,
-    pub outcome: Result<(Calibration, RateCalibration), InitError>,
+    pub outcome: Result<(Calibration, RateCalibration, RateComparison), InitError>,
+}
+
+impl Reinitialization {
+    /// Whether the candidate replaced the calibration's values.
+    pub fn accepted(&self) -> bool {
+        matches!(&self.outcome, Ok((_, _, comparison)) if comparison.accepts())
+    }
 }
 
 /// Restarts the calibration of `state` at `calibration` with the sigmas `(theta, p, t_d)` on the

@@ -242,7 +242,7 @@ fn a_calibration_prior_far_outside_its_sigma_is_reported_and_reinitialized() {
     let reinitialized = filter.reinitializations().to_vec();
     assert_eq!(reinitialized.len(), detections.len());
     assert!(
-        reinitialized.iter().any(|r| r.outcome.is_ok()),
+        reinitialized.iter().any(|r| r.accepted()),
         "{reinitialized:?}"
     );
     let f = final_errors(&mut filter, &data);
@@ -334,7 +334,7 @@ fn print_the_final_errors_after_each_fault() {
             filter
                 .reinitializations()
                 .iter()
-                .map(|r| (r.t - data.imu[0].t, r.outcome.is_ok()))
+                .map(|r| (r.t - data.imu[0].t, r.accepted()))
                 .collect::<Vec<_>>()
         );
     }
@@ -363,14 +363,17 @@ fn print_the_final_errors_after_each_fault() {
     for r in filter.reinitializations() {
         let t = r.t - data.imu[0].t;
         match &r.outcome {
-            Ok((c, e)) => println!(
-                "re-initialization at {t:.2} s: rotation off {:.2} deg, t_d off {:.4} s (correlation {:.3}, {} rate pairs)",
+            Ok((c, e, g)) => println!(
+                "re-initialization at {t:.2} s {}: candidate rotation off {:.2} deg, t_d off {:.4} s (correlation {:.3}, {} rate pairs; rate cost {:.2e} current, {:.2e} candidate)",
+                if g.accepts() { "accepted" } else { "rejected" },
                 vicalib_shared::geometry::rotation_error(&truth.r_ci, &c.r_ci)
                     .norm()
                     .to_degrees(),
                 c.t_d - truth.t_d,
                 e.correlation,
-                e.pairs
+                e.pairs,
+                g.current,
+                g.candidate
             ),
             Err(e) => println!("re-initialization at {t:.2} s failed: {e}"),
         }

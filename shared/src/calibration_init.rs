@@ -21,6 +21,12 @@
 //! `p_CI` is not estimated here: with `R_CI` and `t_d` right the estimator converges it from a wide
 //! covariance. The estimate fails ([`InitError`]) on too few pairs, too little rotation, a
 //! correlation without a clear peak inside the range, or rates about one axis only.
+//!
+//! 4. **Guard** ([`compare_on_rates`]). A candidate replaces the estimator's calibration only when
+//!    the rates contradict the current calibration and not the candidate: over the same pairs,
+//!    the robust cost of the aligned residuals `e = w_C - R_CI w_I(t - t_d)` must be at least
+//!    [`ACCEPT_FACTOR`] times lower at the candidate than at the current calibration (the rule and
+//!    its reason are at [`RateComparison::accepts`]).
 
 use crate::dataset::Frame;
 use crate::geometry::{log_so3, Rot3, Vec3};
@@ -41,6 +47,9 @@ pub const MIN_CORRELATION: f64 = 0.8;
 /// Ratio of the third smallest to the smallest eigenvalue of the eight-point system below which
 /// the translation is taken as too small for an essential matrix (`epipolar_rotation`).
 pub const MIN_EPIPOLAR_GAP: f64 = 10.0;
+/// Factor by which the candidate's robust rate cost must be below the current calibration's for
+/// the guard to accept it ([`RateComparison::accepts`]).
+pub const ACCEPT_FACTOR: f64 = 2.0;
 /// IMU samples a [`RateHistory`] keeps beyond its span (s): more than the reach of the filter's
 /// default search (0.4 s), so that the earliest rates stay usable.
 pub const IMU_MARGIN: f64 = 1.0;
@@ -66,6 +75,8 @@ pub enum InitError {
     NoPeak { t_d: f64, correlation: f64 },
     /// The rates span less than two axes: the rotation about the remaining one is unknown.
     Degenerate,
+    /// A rate, an IMU sample or a calibration compared by the guard is not finite.
+    NonFinite,
 }
 
 impl fmt::Display for InitError {
@@ -83,6 +94,7 @@ impl fmt::Display for InitError {
                 "no clear correlation peak (best {correlation:.3} at t_d = {t_d:.4} s)"
             ),
             Self::Degenerate => write!(f, "the rates span less than two axes"),
+            Self::NonFinite => write!(f, "a rate or a calibration is not finite"),
         }
     }
 }
@@ -411,6 +423,99 @@ pub fn estimate_from_rates(
     })
 }
 
+/// The guard's comparison of two calibrations `(R_CI, t_d)` on the same camera rate pairs
+/// ([`compare_on_rates`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RateComparison {
+    /// Mean robust cost of the aligned residuals at the current calibration and at the
+    /// candidate, `mean rho(|e|)` with the Cauchy loss of [`compare_on_rates`] (rad^2/s^2).
+    pub current: f64,
+    pub candidate: f64,
+    /// The rates' noise scale both costs use (rad/s): the robust spread of the better residuals.
+    pub sigma: f64,
+    /// Pairs compared (those the IMU covers at both time offsets).
+    pub pairs: usize,
+}
+
+impl RateComparison {
+    /// The guard's rule: accept the candidate only when its cost is at most the current's over
+    /// [`ACCEPT_FACTOR`] (2).
+    ///
+    /// Reason. The candidate is fitted to these very pairs (`t_d` from them, `R_CI` by Wahba on
+    /// them), so even when the current calibration is the truth the candidate's cost comes out
+    /// somewhat lower: four parameters fitted to `3 n` residual components (`n >= 15` pairs)
+    /// remove about `4 / (3 n)` of a white residual, and the parallax that dominates the rates'
+    /// error is smooth along the motion (velocity and depth change little over a second), which
+    /// leaves fewer independent components, some 20 over a 6 s history, so up to about 20%. A
+    /// lower cost alone is therefore no evidence; half the cost is well beyond what fitting
+    /// explains. A calibration far off (the 10-sigma prior: 40 deg on rates of about 0.5 rad/s
+    /// gives 0.35 rad/s, against the 0.11 rad/s the rates' parallax leaves) costs many times the
+    /// truth, so the factor still accepts the candidates the re-initialization exists for. When
+    /// the rates do not tell the two apart (the current calibration wrong in `p_CI`, which rates
+    /// do not see, or the candidate as poor as the current), they give no reason to move the
+    /// estimator's `R_CI` and `t_d`, and the current values are kept. The rule needs no cap on
+    /// repeated re-initializations: after one, the candidate it accepted is the current
+    /// calibration the next must beat by the same factor on new rates.
+    ///
+    /// Measured after the rule was written (`tests::the_guard_keeps_a_right_calibration_and_replaces_a_wrong_one`,
+    /// 8 s, 1 px): the initializer's own candidate (10.5 deg, 52 ms off) costs 1.54 times less
+    /// than the truth, more than the white-noise count above gives (the parallax is systematic
+    /// and the fitted rotation absorbs part of it), still inside the factor; the 10-sigma prior
+    /// costs 7.8 to 10.4 times the truth or that candidate. The factor was not changed.
+    pub fn accepts(&self) -> bool {
+        self.candidate * ACCEPT_FACTOR <= self.current
+    }
+}
+
+/// Compares the `current` and `candidate` calibrations `(R_CI, t_d)` on the camera rates
+/// (module docs, step 4): over the pairs the IMU covers at both `t_d`, the residuals
+/// `e = w_C - R_CI w_I` with `w_I` the IMU's mean bias-corrected rate over `[s_k - t_d,
+/// s_k+1 - t_d]`; both scored by the mean Cauchy loss `rho(e) = c^2 / 2 ln(1 + (e / c)^2)`,
+/// `c = 2.4 sigma` (the initializer's weights `1 / (1 + (e / c)^2)` are this loss's), with one
+/// `sigma` for both: the median residual over 0.6745 of the one with the smaller median, the
+/// rates' noise as seen through the better calibration (floored at 1e-6 rad/s). Outlier rates
+/// then count for little in either cost, and a calibration far off still costs far more than
+/// one near the truth. Fails with fewer than [`MIN_PAIRS`] pairs, or with a value not finite.
+pub fn compare_on_rates(
+    camera: &[CameraRate],
+    imu: &[ImuSample],
+    b_g: &Vec3,
+    current: (&Rot3, f64),
+    candidate: (&Rot3, f64),
+) -> Result<RateComparison, InitError> {
+    let integral = RateIntegral::new(imu, b_g);
+    let residual = |c: &CameraRate, (r, t_d): (&Rot3, f64)| {
+        integral
+            .mean(c.from - t_d, c.to - t_d)
+            .map(|w| (c.w - r * w).norm())
+    };
+    let (now, new): (Vec<f64>, Vec<f64>) = camera
+        .iter()
+        .filter_map(|c| Some((residual(c, current)?, residual(c, candidate)?)))
+        .unzip();
+    if now.len() < MIN_PAIRS {
+        return Err(InitError::TooFewPairs { pairs: now.len() });
+    }
+    if !now.iter().chain(&new).all(|e| e.is_finite()) {
+        return Err(InitError::NonFinite);
+    }
+    let sigma = (median(&now).min(median(&new)) / 0.6745).max(1e-6);
+    let c = 2.4 * sigma;
+    let cost = |residuals: &[f64]| {
+        residuals
+            .iter()
+            .map(|e| 0.5 * c * c * (e / c).powi(2).ln_1p())
+            .sum::<f64>()
+            / residuals.len() as f64
+    };
+    Ok(RateComparison {
+        current: cost(&now),
+        candidate: cost(&new),
+        sigma,
+        pairs: now.len(),
+    })
+}
+
 /// The recent frames (their bearings) and IMU samples an estimator keeps for a
 /// re-initialization: at most `span` seconds of frames (bounded memory). The camera rates are
 /// computed only when an estimate is asked for.
@@ -466,6 +571,17 @@ impl RateHistory {
         estimate_from_rates(&self.camera_rates(), &imu, b_g, range)
     }
 
+    /// [`compare_on_rates`] on what the history holds.
+    pub fn compare(
+        &self,
+        b_g: &Vec3,
+        current: (&Rot3, f64),
+        candidate: (&Rot3, f64),
+    ) -> Result<RateComparison, InitError> {
+        let imu: Vec<ImuSample> = self.imu.iter().copied().collect();
+        compare_on_rates(&self.camera_rates(), &imu, b_g, current, candidate)
+    }
+
     /// Forgets the frames (after a re-initialization, the next one needs new data).
     pub fn clear(&mut self) {
         self.frames.clear();
@@ -478,6 +594,7 @@ mod tests {
     use crate::dataset::Dataset;
     use crate::geometry::{exp_so3, rotation_error};
     use crate::sim::{simulate, SimConfig};
+    use crate::state::Calibration;
 
     /// `seconds` of the default random motion with a rotated camera (`R_CI` far from identity, to
     /// check the convention), noisy or noise-free.
@@ -585,6 +702,79 @@ mod tests {
         let (e, rotation, t_d) = errors(&data);
         eprintln!("noisy: {e:?}, rotation error {rotation:.3} deg, t_d error {t_d:.2e} s");
         assert!(rotation < 15.0 && t_d < 0.06, "{rotation} deg, {t_d} s");
+    }
+
+    /// The 10-sigma prior of the fault tests on `truth`: 40 deg about a fixed axis, `t_d` + 0.2 s.
+    fn ten_sigma_off(truth: &Calibration) -> (Rot3, f64) {
+        let axis = Vec3::new(1.0, -2.0, 0.5).normalize();
+        (
+            exp_so3(&(axis * 40f64.to_radians())) * truth.r_ci,
+            truth.t_d + 0.2,
+        )
+    }
+
+    /// The guard on 8 s of noisy rates: with the truth as the current calibration it rejects a
+    /// candidate perturbed by the initializer's accuracy (10 deg, 40 ms) and the initializer's own
+    /// estimate (searched from the 10-sigma guess); with the 10-sigma prior as the current one it
+    /// accepts both the truth and that estimate. The costs printed are the margins.
+    #[test]
+    fn the_guard_keeps_a_right_calibration_and_replaces_a_wrong_one() {
+        let data = data(8.0, false);
+        let truth = data.sensor.calibration_truth.unwrap();
+        let b_g = data.groundtruth[0].state.b_g;
+        let history = history(&data);
+        let right = (truth.r_ci, truth.t_d);
+        let perturbed = (
+            exp_so3(&(Vec3::new(0.0, 1.0, 1.0).normalize() * 10f64.to_radians())) * truth.r_ci,
+            truth.t_d - 0.04,
+        );
+        let wrong = ten_sigma_off(&truth);
+        let (estimate, _, _) = errors(&data);
+        let estimated = (estimate.r_ci, estimate.t_d);
+        let compare = |current: &(Rot3, f64), candidate: &(Rot3, f64)| {
+            let c = history
+                .compare(&b_g, (&current.0, current.1), (&candidate.0, candidate.1))
+                .unwrap();
+            eprintln!("{c:?}, ratio {:.2}", c.current / c.candidate);
+            c
+        };
+        for candidate in [&perturbed, &estimated] {
+            let c = compare(&right, candidate);
+            assert!(!c.accepts() && c.pairs >= MIN_PAIRS, "{c:?}");
+        }
+        for candidate in [&right, &estimated] {
+            let c = compare(&wrong, candidate);
+            assert!(c.accepts(), "{c:?}");
+        }
+        // The same calibration on both sides is never "clearly better".
+        assert!(!compare(&right, &right).accepts());
+    }
+
+    #[test]
+    fn the_guard_gives_an_error_on_too_few_pairs_or_values_not_finite() {
+        let data = data(8.0, false);
+        let truth = data.sensor.calibration_truth.unwrap();
+        let b_g = data.groundtruth[0].state.b_g;
+        let right = (&truth.r_ci, truth.t_d);
+        let rates = history(&data).camera_rates();
+        assert_eq!(
+            compare_on_rates(&rates[..5], &data.imu, &b_g, right, right),
+            Err(InitError::TooFewPairs { pairs: 5 })
+        );
+        assert_eq!(
+            compare_on_rates(&rates, &[], &b_g, right, right),
+            Err(InitError::TooFewPairs { pairs: 0 })
+        );
+        // A time offset not finite covers no pair; a rate not finite is named as such.
+        assert!(matches!(
+            compare_on_rates(&rates, &data.imu, &b_g, right, (&truth.r_ci, f64::NAN)),
+            Err(InitError::TooFewPairs { pairs: 0 })
+        ));
+        let mut bad = rates.clone();
+        bad[3].w.x = f64::NAN;
+        let result = compare_on_rates(&bad, &data.imu, &b_g, right, right);
+        assert_eq!(result, Err(InitError::NonFinite));
+        assert!(result.unwrap_err().to_string().contains("not finite"));
     }
 
     #[test]

@@ -20,9 +20,9 @@
 //! It prints a Markdown table, a row per seed and a column per case: the final calibration
 //! errors, rotation (deg) / translation (mm) ± the estimator's own final `p_CI` sigma / |t_d|
 //! (ms), in bold where at or beyond the clean bounds (0.1 deg, 5 mm, 0.5 ms), and the
-//! inconsistency reports and re-initializations (successful / attempted); then every
-//! re-initialization of the MSCKF, with the calibration's error before it and the new estimate's
-//! error, or why it failed; then, per seed, how the rate initializer alone does over the 6 s
+//! inconsistency reports and re-initializations (accepted by the guard / attempted); then every
+//! re-initialization of the MSCKF, with the calibration's error before it, the candidate's error
+//! and whether the guard accepted it, or why it failed; then, per seed, how the rate initializer alone does over the 6 s
 //! windows of the clean data ([`initializer_windows`]); then the count of seeds within the clean
 //! bounds per case. Seeds run in parallel (rayon), each on its own data, so the output does not
 //! depend on the thread count.
@@ -63,7 +63,7 @@ struct Outcome {
     /// [`p_ci_sigma`].
     p_sigma: Option<f64>,
     reports: usize,
-    /// `(successful, attempted)`; `None` for the smoother, which does not re-initialize.
+    /// `(accepted by the guard, attempted)`; `None` for the smoother, which does not re-initialize.
     reinitializations: Option<(usize, usize)>,
     /// One line per re-initialization attempt (MSCKF).
     details: Vec<String>,
@@ -107,8 +107,8 @@ fn p_ci_sigma(history: &RunHistory) -> Option<f64> {
 
 /// One line on the re-initialization `r` on `data`, `samples` the filter's estimates: its time
 /// after the first IMU sample; the calibration's error before it, and the IMU state's (gyroscope
-/// bias, attitude, position) at the last estimate before it; the new `R_CI` and `t_d`'s errors and
-/// the initializer's figures, or why it failed.
+/// bias, attitude, position) at the last estimate before it; the candidate `R_CI` and `t_d`'s
+/// errors, the initializer's figures and the guard's verdict with its rate costs, or why it failed.
 fn attempt(r: &Reinitialization, data: &Dataset, samples: &[EstimateSample]) -> String {
     let truth = data
         .sensor
@@ -135,13 +135,17 @@ fn attempt(r: &Reinitialization, data: &Dataset, samples: &[EstimateSample]) -> 
         1e3 * (r.old.t_d - truth.t_d)
     );
     match &r.outcome {
-        Ok((c, e)) => format!(
-            "{before} to {:.2} deg, {:+.1} ms off (correlation {:.3}, {} rate pairs, residual {:.3} rad/s)",
+        Ok((c, e, g)) => format!(
+            "{before}, candidate {:.2} deg, {:+.1} ms off (correlation {:.3}, {} rate pairs, residual {:.3} rad/s), {} (rate cost {:.2e} current, {:.2e} candidate, ratio {:.2})",
             degrees(&truth.r_ci, &c.r_ci),
             1e3 * (c.t_d - truth.t_d),
             e.correlation,
             e.pairs,
-            e.residual
+            e.residual,
+            if g.accepts() { "accepted" } else { "rejected" },
+            g.current,
+            g.candidate,
+            g.current / g.candidate
         ),
         Err(e) => format!("{before}: failed, {e}"),
     }
@@ -174,7 +178,7 @@ fn msckf(case: &'static str, data: &Dataset, config: &MsckfConfig) -> Outcome {
         p_sigma: p_ci_sigma(&history),
         reports: filter.inconsistencies().len(),
         reinitializations: Some((
-            attempts.iter().filter(|r| r.outcome.is_ok()).count(),
+            attempts.iter().filter(|r| r.accepted()).count(),
             attempts.len(),
         )),
         details,
@@ -329,7 +333,7 @@ fn marked(value: f64, digits: usize, beyond: bool) -> String {
 
 /// The table cell of `o`: `rotation (deg) / translation (mm) ± p_CI sigma / |t_d| (ms)`, each
 /// error at or beyond its bound of [`CLEAN_BOUNDS`] in bold (as `FinalCalibrationError::within`),
-/// then the reports and re-initializations (successful/attempted) if any.
+/// then the reports and re-initializations (accepted/attempted) if any.
 fn cell(o: &Outcome) -> String {
     let errors = match &o.error {
         Ok(f) => {
@@ -424,7 +428,7 @@ fn main() {
         println!("| {seed} | {} |", cells.join(" | "));
     }
     println!();
-    println!("Re-initializations (time after the first IMU sample, calibration error before, error of the new R_CI and t_d):");
+    println!("Re-initializations (time after the first IMU sample, calibration error before, error of the candidate R_CI and t_d, the guard's verdict):");
     for (seed, cases) in seeds.iter().zip(&outcomes) {
         for o in cases.iter().filter(|o| !o.details.is_empty()) {
             println!("- {seed}, {}: {}", o.case, o.details.join("; "));
