@@ -1,9 +1,10 @@
 //! Protection on the chained scenario (issue #8, second Show point): per seed, both estimators run
-//! over the chained sequence with the information detector on (`[monitor] detect`) in three
+//! over the chained sequence with the information detector on (`[monitor] detect`) in four
 //! configurations ([`PROTECTIONS`]): protection off, holding the information detector's flags
-//! (`hold = "information"`), and holding the directions of the estimator's own motion classifier
-//! (`hold = "motion"`); every degenerate segment records the calibration error at its start and
-//! end.
+//! (`hold = "information"`), holding the directions of the estimator's own motion classifier
+//! (`hold = "motion"`), and the same with the rewind over the classifier's latency
+//! (`motion+rewind`: `rewind = true`, [`vicalib_shared::monitor::rewind`]); every degenerate
+//! segment records the calibration error at its start and end.
 //!
 //! Per (segment, block): the error norm `|e_b|` (rotation deg, translation m, `|t_d|` s) at the
 //! first sample at or after the segment's start and at the last at or before its end (transitions
@@ -41,8 +42,9 @@ pub const TOLERANCE: f64 = 1.1;
 /// The estimators compared.
 pub const ESTIMATORS: [&str; 2] = ["msckf", "smoother"];
 
-/// The configurations: protection off, holding the information flags, holding the motion's.
-pub const PROTECTIONS: [&str; 3] = ["off", "information", "motion"];
+/// The configurations: protection off, holding the information flags, holding the motion's, and
+/// holding the motion's after rewinding along them.
+pub const PROTECTIONS: [&str; 4] = ["off", "information", "motion", "motion+rewind"];
 
 /// Column names of the blocks.
 pub const BLOCKS: [&str; 3] = ["rotation", "translation", "time offset"];
@@ -205,11 +207,12 @@ fn monitor(protection: &str, motion: MotionMonitorConfig) -> InformationMonitorC
     InformationMonitorConfig {
         detect: true,
         protect: protection != "off",
-        hold: if protection == "motion" {
+        hold: if protection.starts_with("motion") {
             Hold::Motion
         } else {
             Hold::Information
         },
+        rewind: protection == "motion+rewind",
         motion,
         ..InformationMonitorConfig::default()
     }
@@ -323,16 +326,22 @@ fn mean_max(values: &[f64]) -> String {
     format!("{mean:.2} [{max:.2}]")
 }
 
-/// The records per (estimator, segment in chain order, class).
-fn by_segment(records: &[SegmentRecord]) -> BTreeMap<(String, i64, String), Vec<&SegmentRecord>> {
-    let mut groups: BTreeMap<(String, i64, String), Vec<&SegmentRecord>> = BTreeMap::new();
+/// The records per (estimator, degenerate segment in chain order, class): the `k`-th degenerate
+/// segment of every run (each seed has its own chain, its segments at their own times, in the
+/// same order).
+fn by_segment(records: &[SegmentRecord]) -> BTreeMap<(String, usize, String), Vec<&SegmentRecord>> {
+    let mut runs: BTreeMap<(u64, &str, &str), Vec<&SegmentRecord>> = BTreeMap::new();
     for r in records {
-        // In chain order: by the segment's start in whole milliseconds.
-        let start_ms = (r.start_t * 1e3).round() as i64;
-        groups
-            .entry((r.estimator.clone(), start_ms, r.class.clone()))
-            .or_default()
-            .push(r);
+        let run = (r.seed, r.estimator.as_str(), r.protection.as_str());
+        runs.entry(run).or_default().push(r);
+    }
+    let mut groups: BTreeMap<(String, usize, String), Vec<&SegmentRecord>> = BTreeMap::new();
+    for rs in runs.values_mut() {
+        rs.sort_by(|a, b| a.start_t.total_cmp(&b.start_t));
+        for (k, r) in rs.iter().enumerate() {
+            let key = (r.estimator.clone(), k, r.class.clone());
+            groups.entry(key).or_default().push(*r);
+        }
     }
     groups
 }
@@ -379,9 +388,9 @@ pub fn protection_markdown(records: &[SegmentRecord], converged: &[ConvergenceRo
         }
     }
     md.push_str(
-        "\nHeld-direction error `|U_b^T e_b|`, mean over the seeds [largest]: end / start, off / information / motion; \
-         end / settled (from the first settled window), off / motion:\n\n\
-         | estimator | segment | block | off | information | motion | off, end / settled | motion, end / settled |\n|---|---|---|---|---|---|---|---|\n",
+        "\nHeld-direction error `|U_b^T e_b|`, mean over the seeds [largest]: end / start, off / information / motion / motion+rewind; \
+         end / settled (from the first settled window), off / motion / motion+rewind:\n\n\
+         | estimator | segment | block | off | information | motion | motion+rewind | off, end / settled | motion, end / settled | motion+rewind, end / settled |\n|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let groups = by_segment(records);
     for ((estimator, _, class), rs) in &groups {
@@ -393,32 +402,36 @@ pub fn protection_markdown(records: &[SegmentRecord], converged: &[ConvergenceRo
             let settled = |r: &SegmentRecord| Some(r.held_end[b]? / r.held_settled[b]?);
             let _ = writeln!(
                 md,
-                "| {estimator} | {class} | {block} | {} | {} | {} | {} | {} |",
+                "| {estimator} | {class} | {block} | {} | {} | {} | {} | {} | {} | {} |",
                 mean_max(&of(rs, "off", ratio)),
                 mean_max(&of(rs, "information", ratio)),
                 mean_max(&of(rs, "motion", ratio)),
+                mean_max(&of(rs, "motion+rewind", ratio)),
                 mean_max(&of(rs, "off", settled)),
-                mean_max(&of(rs, "motion", settled))
+                mean_max(&of(rs, "motion", settled)),
+                mean_max(&of(rs, "motion+rewind", settled))
             );
         }
     }
     for estimator in ESTIMATORS {
-        let drift = records
-            .iter()
-            .filter(|r| r.estimator == estimator && r.protection == "motion")
-            .flat_map(|r| {
-                (0..3).filter_map(|b| Some((r.held_end[b]? / r.held_settled[b]? - 1.0).abs()))
-            })
-            .fold(0.0, f64::max);
-        let _ = writeln!(
-            md,
-            "\n{estimator}, motion-driven protection: largest `|end / settled - 1|` of the held-direction error: {drift:.1e}."
-        );
+        for protection in ["motion", "motion+rewind"] {
+            let drift = records
+                .iter()
+                .filter(|r| r.estimator == estimator && r.protection == protection)
+                .flat_map(|r| {
+                    (0..3).filter_map(|b| Some((r.held_end[b]? / r.held_settled[b]? - 1.0).abs()))
+                })
+                .fold(0.0, f64::max);
+            let _ = writeln!(
+                md,
+                "\n{estimator}, {protection}: largest `|end / settled - 1|` of the held-direction error: {drift:.1e}."
+            );
+        }
     }
     md.push_str(
         "\nBlocks the class observes (no unsupported direction): `|e_b|` end / start, and the change `|e_b(end) - e_b(start)|` \
          over the estimator's RMS 1-sigma of the block at the start, mean over the seeds [largest]:\n\n\
-         | estimator | segment | block | end / start, off | end / start, motion | change / sigma, off | change / sigma, motion |\n|---|---|---|---|---|---|---|\n",
+         | estimator | segment | block | end / start, off | end / start, motion | end / start, motion+rewind | change / sigma, off | change / sigma, motion | change / sigma, motion+rewind |\n|---|---|---|---|---|---|---|---|---|\n",
     );
     for ((estimator, _, class), rs) in &groups {
         for (b, block) in BLOCKS.iter().enumerate() {
@@ -429,11 +442,13 @@ pub fn protection_markdown(records: &[SegmentRecord], converged: &[ConvergenceRo
             let moved = |r: &SegmentRecord| Some(r.moved_sigmas[b]);
             let _ = writeln!(
                 md,
-                "| {estimator} | {class} | {block} | {} | {} | {} | {} |",
+                "| {estimator} | {class} | {block} | {} | {} | {} | {} | {} | {} |",
                 mean_max(&of(rs, "off", ratio)),
                 mean_max(&of(rs, "motion", ratio)),
+                mean_max(&of(rs, "motion+rewind", ratio)),
                 mean_max(&of(rs, "off", moved)),
-                mean_max(&of(rs, "motion", moved))
+                mean_max(&of(rs, "motion", moved)),
+                mean_max(&of(rs, "motion+rewind", moved))
             );
         }
     }
@@ -632,8 +647,14 @@ mod tests {
             // from the settled window (2.0).
             record("motion", [1.0, 2.0, 1.0], [1.1, 2.22, 0.5]),
             record("off", [1.0; 3], [0.9; 3]),
+            // Held: 1.0 from the start, 0.5 from the settled window.
+            record("motion+rewind", [1.0, 2.0, 1.0], [1.0, 2.0, 0.9]),
         ];
         let f = fractions(&records);
+        assert_eq!(
+            f[&("msckf".to_string(), "motion+rewind".to_string())],
+            [(1, 1); 5]
+        );
         let motion = f[&("msckf".to_string(), "motion".to_string())];
         assert_eq!(motion, [(1, 1), (0, 1), (1, 1), (0, 1), (1, 1)]);
         assert_eq!(f[&("msckf".to_string(), "off".to_string())], [(1, 1); 5]);
@@ -644,14 +665,43 @@ mod tests {
         );
         assert!(
             md.contains(
-                "| msckf | one-axis-rotation | translation | 0.90 [0.90] | - | 1.11 [1.11] | 0.45 [0.45] | 0.56 [0.56] |"
+                "| msckf | one-axis-rotation | translation | 0.90 [0.90] | - | 1.11 [1.11] | 1.00 [1.00] | 0.45 [0.45] | 0.56 [0.56] | 0.50 [0.50] |"
             ),
             "{md}"
         );
-        assert!(md.contains("msckf, motion-driven protection: largest `|end / settled - 1|` of the held-direction error: 4.4e-1."), "{md}");
+        for (protection, drift) in [("motion", "4.4e-1"), ("motion+rewind", "5.0e-1")] {
+            let line = format!("msckf, {protection}: largest `|end / settled - 1|` of the held-direction error: {drift}.");
+            assert!(md.contains(&line), "{md}");
+        }
         assert!(
-            md.contains("| msckf | one-axis-rotation | rotation | 0.90 [0.90] | 1.10 [1.10] | 0.50 [0.50] | 0.50 [0.50] |"),
+            md.contains("| msckf | one-axis-rotation | rotation | 0.90 [0.90] | 1.10 [1.10] | 1.00 [1.00] | 0.50 [0.50] | 0.50 [0.50] | 0.50 [0.50] |"),
             "{md}"
+        );
+    }
+
+    #[test]
+    fn segments_are_grouped_by_their_place_in_each_seeds_chain_not_by_time() {
+        let at = |seed: u64, start_t: f64, class: &str| SegmentRecord {
+            seed,
+            start_t,
+            class: class.into(),
+            ..record("off", [1.0; 3], [1.0; 3])
+        };
+        // Seed 2's chain starts its segments later; the second segment is a circle in both.
+        let records = [
+            at(1, 20.5, "one-axis-rotation"),
+            at(1, 33.0, "circular-planar"),
+            at(2, 22.0, "one-axis-rotation"),
+            at(2, 35.5, "circular-planar"),
+        ];
+        let groups = by_segment(&records);
+        let sizes: Vec<(usize, &str, usize)> = groups
+            .iter()
+            .map(|((_, k, class), rs)| (*k, class.as_str(), rs.len()))
+            .collect();
+        assert_eq!(
+            sizes,
+            [(0, "one-axis-rotation", 2), (1, "circular-planar", 2)]
         );
     }
 

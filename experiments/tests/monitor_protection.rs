@@ -1,6 +1,6 @@
 //! The protection part of the monitor experiment end to end on one seed and a shortened chain
-//! (random 4 s, one-axis rotation 4 s): both estimators in the three configurations (off, holding
-//! the information flags, holding the motion's directions), every table row and plot, and the
+//! (random 4 s, one-axis rotation 4 s): both estimators in the four configurations (off, holding
+//! the information flags, holding the motion's directions, and with the rewind), every table row and plot, and the
 //! calibration converging during the first segment.
 
 use vicalib_experiments::monitor::MonitorScenario;
@@ -42,5 +42,5 @@ fn a_short_chain_records_the_rotation_segment_for_both_estimators() {
         assert!(md.contains(&converged), "{md}");
     }
     let json = std::fs::read_to_string(out.path().join("protection.json")).unwrap();
-    assert_eq!(json.matches("\"seed\": 1000").count(), 6);
+    assert_eq!(json.matches("\"seed\": 1000").count(), 8);
 }

@@ -477,7 +477,7 @@ impl Msckf {
         self.stats.frames += 1;
         self.estimates.push(state.sample(frame.stamp));
         if let Some(monitor) = self.monitor.as_mut() {
-            monitor.record_state(&self.imu, state.t, &state.imu, &state.calibration.r_ci);
+            monitor.record_state(&self.imu, state)?;
         }
         self.record(t, change.as_ref());
         Ok(())

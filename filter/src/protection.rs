@@ -28,16 +28,24 @@
 //! its current estimate; no ground truth), or both; [`held_flags`] picks them and [`held_basis`]
 //! makes the orthonormal `U`.
 //!
+//! **Rewind** (`monitor.rewind`, [`vicalib_shared::monitor::rewind`]): when the motion's class
+//! starts holding `U`, the calibration is first taken back along `U` to its estimate at the
+//! window's start, `delta = U U^T (c(t - W) [-] c(t))` injected like an update's correction, and
+//! the variance the window's updates removed along `U` is given back,
+//! `P_cc <- P_cc + U (U^T (P_cc(t - W) - P_cc(t)) U)_+ U^T`: that information came from a motion that
+//! cannot support it, so it is forgotten with the correction (cross-covariances are kept; adding a
+//! PSD matrix keeps `P` PSD, and the health check runs after it).
+//!
 //! [`information`]: vicalib_shared::monitor::information
 
 use crate::error::FilterError;
+use crate::health::check_health;
 use crate::state::FilterState;
 use crate::state_helper;
 use nalgebra::{DMatrix, DVector};
 use std::collections::VecDeque;
 use vicalib_shared::dataset::{CalibrationPrior, SensorConfig};
 use vicalib_shared::estimate::EstimatedBlocks;
-use vicalib_shared::geometry::Rot3;
 use vicalib_shared::imu::ImuSample;
 use vicalib_shared::monitor::information::{
     held_basis, information_from_covariance, weak_directions, CalibrationBlock, InformationFlag,
@@ -45,7 +53,7 @@ use vicalib_shared::monitor::information::{
 };
 use vicalib_shared::monitor::online::{held_flags, MotionHold};
 use vicalib_shared::monitor::StateSample;
-use vicalib_shared::state::{index, ImuState};
+use vicalib_shared::state::index;
 
 /// The calibration covariance `P_cc` (7 x 7) around one update.
 #[derive(Clone, Debug, PartialEq)]
@@ -192,14 +200,40 @@ impl InformationMonitor {
         }
     }
 
-    /// Gives the motion classifier the filter's state at IMU time `t` (after a frame's update)
-    /// and records the directions its class now holds (no-op without it).
-    pub fn record_state(&mut self, imu: &[ImuSample], t: f64, state: &ImuState, r_ci: &Rot3) {
-        if let Some(motion) = self.motion.as_mut() {
-            motion.push_imu_until(imu, t);
-            let held = motion.push_state(StateSample { t, state: *state }, r_ci);
-            self.flags.extend_from_slice(held);
+    /// Gives the motion classifier the filter's state (after a frame's update) and records the
+    /// directions its class now holds, rewinding the calibration along them when the class starts
+    /// holding them and `monitor.rewind` is on (module docs; no-op without the classifier).
+    pub fn record_state(
+        &mut self,
+        imu: &[ImuSample],
+        state: &mut FilterState,
+    ) -> Result<(), FilterError> {
+        let Some(motion) = self.motion.as_mut() else {
+            return Ok(());
+        };
+        let t = state.t;
+        motion.push_imu_until(imu, t);
+        let sample = StateSample {
+            t,
+            state: state.imu,
+        };
+        let held = motion.push_state(sample, &state.calibration.r_ci);
+        self.flags.extend_from_slice(held);
+        let p_cc = calibration_covariance(state);
+        if let Some(rewind) = motion.rewind(t, &state.calibration, Some(&p_cc)) {
+            state.calibration = state.calibration.perturbed(rewind.delta.as_slice());
+            if let Some(release) = &rewind.release {
+                let c = index::THETA_C;
+                let mut block = state
+                    .covariance
+                    .view_mut((c, c), (CALIBRATION_DIM, CALIBRATION_DIM));
+                block += release;
+            }
+            state.symmetrize();
+            check_health(state)?;
+            self.flags.extend(rewind.flags);
         }
+        Ok(())
     }
 
     /// The flags of the latest verdict.

@@ -15,8 +15,8 @@ use vicalib_shared::monitor::information::{
     CalibrationBlock, Hold, InformationFlag, ReferenceSigmas,
 };
 use vicalib_shared::monitor::two_stage::{
-    check_motion_hold, compare_protection, flags_along, last_flag, monitor_against,
-    motion_held_times, Comparison,
+    check_motion_hold, check_rewind, compare_protection, flags_along, last_flag, monitor_against,
+    motion_held_times, rewinds, Comparison, RewindCheck,
 };
 use vicalib_shared::sim::SimConfig;
 use vicalib_shared::trajectory::Motion;
@@ -106,11 +106,53 @@ fn motion_driven_protection_holds_the_translation_along_the_rotation_axis() {
     assert!(c.free_change > 5e-6, "{c:?}");
 }
 
-/// Measured (seed 0, 12 s): no window is classified as a degenerate class, so nothing is held at
-/// any time (none can be before the first full window).
+/// Measured (seed 0, 12 s): no window is classified as a degenerate class, so nothing is held or
+/// rewound at any time (none can be before the first full window).
 #[test]
 fn motion_driven_protection_holds_nothing_on_random_motion_after_the_first_window() {
-    let (_, flags) = run_motion(&dataset(Motion::Random, DURATION, 0), true);
+    // With the rewind on: no class holds anything, so nothing is ever rewound either.
+    let (_, flags) = run_rewind(&dataset(Motion::Random, DURATION, 0), true);
     let held = motion_held_times(&flags);
     assert!(held.is_empty(), "{held:?}");
+    assert_eq!(rewinds(&flags).count(), 0);
+}
+
+/// [`run_motion`] with protection and `monitor.rewind` as given.
+fn run_rewind(data: &Dataset, rewind: bool) -> (Evaluation, Vec<InformationFlag>) {
+    let mut config = config(true);
+    config.monitor.hold = Hold::Motion;
+    config.monitor.rewind = rewind;
+    run_with(data, &config)
+}
+
+/// Measured (seed 0, 12 s, started near the truth, error along the axis 1.5 mm at the start and
+/// at the window's start): held from 1.56 s on; by then the error has moved by 1.58e-6 m. Without
+/// the rewind it ends 1.65e-6 m from the window's start, with it 1.05e-7 m (one rewind, of
+/// 1.54e-6 m, at the first hold; the rest is the held direction following `R_CI`).
+#[test]
+fn the_rewind_takes_the_axis_back_to_the_window_start_of_the_first_hold() {
+    let window = MsckfConfig::default().monitor.motion.window_s;
+    let [with, without] = check_rewind(
+        dataset(Motion::OneAxisRotation, DURATION, 0),
+        window,
+        run_rewind,
+    )
+    .unwrap();
+    println!("with {with:?}\nwithout {without:?}");
+    assert_eq!(without.rewinds, 0);
+    assert_eq!(with.rewinds, 1, "{with:?}");
+    // Both runs are the same until the first hold: the opening moved the axis.
+    let opening = without.at_hold - without.window_start;
+    assert_eq!(
+        (with.window_start, with.at_hold),
+        (without.window_start, without.at_hold)
+    );
+    assert!(opening.abs() > 1e-6, "{without:?}");
+    assert!(
+        (with.largest - opening.abs()).abs() < 0.1 * opening.abs(),
+        "{with:?}"
+    );
+    let moved = |c: &RewindCheck| (c.end - c.window_start).abs();
+    assert!(moved(&with) < 0.1 * moved(&without), "{with:?} {without:?}");
+    assert!(moved(&with) < 2e-7 && (with.end - with.start).abs() < 0.1 * with.start.abs());
 }

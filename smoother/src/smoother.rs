@@ -334,9 +334,12 @@ impl<'a> Smoother<'a> {
     }
 
     /// Gives the motion classifier the IMU up to the newest keyframe and its solved state, and
-    /// records the directions its class now holds (no-op without it).
+    /// records the directions its class now holds; when the class starts holding them and
+    /// `monitor.rewind` is on, rewinds the window's calibration along them before the next, held,
+    /// solve (`vicalib_shared::monitor::rewind`; no covariance to touch: the next solve
+    /// relinearizes). No-op without the classifier.
     fn classify_motion(&mut self) {
-        let (Some(motion), Some(window)) = (self.motion.as_mut(), &self.window) else {
+        let (Some(motion), Some(window)) = (self.motion.as_mut(), self.window.as_mut()) else {
             return;
         };
         let Some(newest) = window.keyframes.last() else {
@@ -349,6 +352,10 @@ impl<'a> Smoother<'a> {
         };
         let held = motion.push_state(sample, &window.calibration.r_ci);
         self.flags.extend_from_slice(held);
+        if let Some(rewind) = motion.rewind(newest.t, &window.calibration, None) {
+            window.calibration = window.calibration.perturbed(rewind.delta.as_slice());
+            self.flags.extend(rewind.flags);
+        }
     }
 
     /// The verdict on the window's measurement information, `reference` its information with the

@@ -10,8 +10,8 @@ use vicalib_shared::monitor::information::{
     CalibrationBlock, Hold, InformationFlag, ReferenceSigmas,
 };
 use vicalib_shared::monitor::two_stage::{
-    check_motion_hold, compare_protection, flags_along, last_flag, monitor_against,
-    motion_held_times, Comparison,
+    check_motion_hold, check_rewind, compare_protection, flags_along, last_flag, monitor_against,
+    motion_held_times, rewinds, Comparison, RewindCheck,
 };
 use vicalib_shared::sim::{simulate, SimConfig};
 use vicalib_shared::trajectory::Motion;
@@ -120,13 +120,47 @@ fn motion_driven_protection_holds_the_translation_along_the_rotation_axis() {
     assert!(c.free_change > 1e-7, "{c:?}");
 }
 
-/// Measured (seed 0, 5 s): no window is classified as a degenerate class, so nothing is held at
-/// any time (none can be before the first full window).
+/// Measured (seed 0, 5 s): no window is classified as a degenerate class, so nothing is held or
+/// rewound at any time (none can be before the first full window).
 #[test]
 fn motion_driven_protection_holds_nothing_on_random_motion_after_the_first_window() {
-    let (_, flags) = run_motion(&data(Motion::Random, DURATION), true);
+    // With the rewind on: no class holds anything, so nothing is ever rewound either.
+    let (_, flags) = run_rewind(&data(Motion::Random, DURATION), true);
     let held = motion_held_times(&flags);
     assert!(held.is_empty(), "{held:?}");
+    assert_eq!(rewinds(&flags).count(), 0);
+}
+
+/// [`run_motion`] with protection and `monitor.rewind` as given.
+fn run_rewind(data: &Dataset, rewind: bool) -> (Evaluation, Vec<InformationFlag>) {
+    let mut config = config(true);
+    config.monitor.hold = Hold::Motion;
+    config.monitor.rewind = rewind;
+    run_with(data, &config)
+}
+
+/// Measured (seed 0, 12 s, started near the truth, error along the axis 1.5 mm at the start and
+/// at the window's start): held from 1.56 s on. Without the rewind the error ends 6.5e-7 m from
+/// the window's start, with it 4.1e-8 m (one rewind, of 6.9e-7 m, at the first hold). On 5 s both
+/// end 3.3e-7 m lower than on 12 s (the last solves of a short run), which hides the difference.
+#[test]
+fn the_rewind_takes_the_axis_back_to_the_window_start_of_the_first_hold() {
+    let window = SmootherConfig::default().monitor.motion.window_s;
+    let [with, without] = check_rewind(
+        data(Motion::OneAxisRotation, MOTION_DURATION),
+        window,
+        run_rewind,
+    )
+    .unwrap();
+    println!("with {with:?}\nwithout {without:?}");
+    assert_eq!(without.rewinds, 0);
+    assert_eq!(with.rewinds, 1, "{with:?}");
+    assert_eq!(with.window_start, without.window_start);
+    let moved = |c: &RewindCheck| (c.end - c.window_start).abs();
+    assert!(moved(&without) > 3e-7, "the opening moved it: {without:?}");
+    assert!(moved(&with) < 0.2 * moved(&without), "{with:?} {without:?}");
+    assert!(with.largest > 0.5 * moved(&without), "{with:?}");
+    assert!((with.end - with.start).abs() < 0.1 * with.start.abs());
 }
 
 /// Diagnostic, not a default test (issue #8, why the information detector does not flag the

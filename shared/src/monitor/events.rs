@@ -20,7 +20,8 @@
 //! stretch while consecutive flagged verdicts are at most [`INFORMATION_GAP_UPDATES`] update
 //! intervals apart. The directions an estimator held from its own motion classifier
 //! (`monitor.hold`, [`super::online`]) come as flags too, grouped apart, with `reason`
-//! `motion-held:<class>`. A stretch writes one `start` row per direction flagged at its first verdict and
+//! `motion-held:<class>`, and the rewinds of `monitor.rewind` ([`super::rewind`]) with
+//! `motion-rewound:<class>` and `information` the correction along the direction. A stretch writes one `start` row per direction flagged at its first verdict and
 //! one `end` row per direction flagged at its last.
 
 use std::collections::BTreeMap;

@@ -59,6 +59,11 @@ pub struct InformationMonitorConfig {
     /// The estimator's own motion classifier, run when protection holds the motion's directions
     /// (`hold = "motion"` or `"both"`; [`super::online`]). Default: the classifier's defaults.
     pub motion: MotionMonitorConfig,
+    /// When the motion's class starts holding directions, first rewind the calibration along them
+    /// to its estimate at the start of the class's window ([`super::rewind`]): what the
+    /// classifier's latency let the motion do along them is undone. Only with `protect` and
+    /// `hold = "motion"` or `"both"`. Default off.
+    pub rewind: bool,
     /// Weak below `ratio` times the prior information (module docs). Default [`DEFAULT_RATIO`].
     pub ratio: f64,
     /// The filter's window (s): information received over the updates of this interval (of the
@@ -106,6 +111,9 @@ pub enum FlagSource {
     Information,
     /// A direction the motion class cannot support, held by protection ([`super::online`]).
     Motion(Motion),
+    /// A rewind along a direction the motion class cannot support ([`super::rewind`]); the flag's
+    /// `information` is the correction along the direction (rad, m or s).
+    Rewound(Motion),
 }
 
 impl FlagSource {
@@ -115,6 +123,7 @@ impl FlagSource {
         match self {
             Self::Information => "information".to_owned(),
             Self::Motion(motion) => format!("motion-held:{motion}"),
+            Self::Rewound(motion) => format!("motion-rewound:{motion}"),
         }
     }
 }
@@ -160,6 +169,7 @@ impl Default for InformationMonitorConfig {
             protect: false,
             hold: Hold::Information,
             motion: MotionMonitorConfig::default(),
+            rewind: false,
             ratio: DEFAULT_RATIO,
             window: DEFAULT_WINDOW,
             reference: None,
@@ -186,6 +196,13 @@ impl InformationMonitorConfig {
             {
                 return Err(format!("monitor.reference sigmas must be positive: {r:?}"));
             }
+        }
+        if self.rewind && !(self.protect && self.hold.motion()) {
+            return Err(format!(
+                "monitor.rewind = true needs monitor.protect = true and monitor.hold = \"motion\" or \"both\" (got protect = {}, hold = {})",
+                self.protect,
+                format!("{:?}", self.hold).to_lowercase()
+            ));
         }
         if !(self.ratio.is_finite() && self.ratio > 0.0) {
             return Err(format!(
@@ -494,6 +511,17 @@ mod tests {
         assert_eq!(c.reference_sigmas(&prior()), ReferenceSigmas::of(&prior()));
         assert!(toml::from_str::<InformationMonitorConfig>("rato = 1").is_err());
         assert_eq!(c.hold, Hold::Information);
+        assert!(!c.rewind);
+        let rewind = |text: &str| {
+            toml::from_str::<InformationMonitorConfig>(&format!("rewind = true\n{text}"))
+                .unwrap()
+                .validate()
+        };
+        let error = rewind("protect = true").unwrap_err();
+        assert!(error.contains("monitor.rewind") && error.contains("hold = information"));
+        assert!(rewind("hold = \"motion\"").is_err(), "needs protect");
+        assert!(rewind("protect = true\nhold = \"motion\"").is_ok());
+        assert!(rewind("protect = true\nhold = \"both\"").is_ok());
         let both: InformationMonitorConfig = toml::from_str("hold = \"both\"").unwrap();
         assert!(both.hold.information() && both.hold.motion());
         let error = toml::from_str::<InformationMonitorConfig>("hold = \"motoin\"")

@@ -10,6 +10,8 @@
 //!   receives from a sliding window, and the held directions of the protection option;
 //! - `online.rs`: the classifier inside an estimator (a bounded window fed as it runs) and the
 //!   directions protection holds from the motion (`monitor.hold`);
+//! - `rewind.rs`: the calibration history of the last window and the rewind over the
+//!   classifier's latency (`monitor.rewind`);
 //! - `two_stage.rs`: the restart-near-truth setup of the protection checks.
 //!
 //! [`RunHistory`]: crate::estimate::RunHistory
@@ -20,6 +22,7 @@ pub mod history;
 pub mod information;
 pub mod motion;
 pub mod online;
+pub mod rewind;
 #[cfg(test)]
 mod tests;
 pub mod two_stage;

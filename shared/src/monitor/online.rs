@@ -11,17 +11,23 @@
 //!
 //! The directions are rotated into {C} by the estimator's current `R_CI` at every state, and held
 //! while the class lasts: when the class changes, the next state's directions replace them (none
-//! for `random`), which releases the old ones.
+//! for `random`), which releases the old ones. With `monitor.rewind` the hold also keeps the
+//! estimator's calibration over the last window and, when a class starts holding directions,
+//! gives the rewind along them ([`MotionHold::rewind`], [`super::rewind`]).
 
 use std::collections::VecDeque;
 
 use super::directions::unsupported_directions;
+use super::information::held_basis;
 use super::information::{FlagSource, InformationFlag, InformationMonitorConfig, ReferenceSigmas};
 use super::motion::{classify_window, Classification, StateSample, Thresholds};
+use super::rewind::{rewind_correction, variance_release, CalibrationHistory, CalibrationSnapshot};
 use crate::dataset::SensorConfig;
 use crate::estimate::EstimatedBlocks;
 use crate::geometry::Rot3;
 use crate::imu::ImuSample;
+use crate::state::Calibration;
+use nalgebra::{DMatrix, DVector};
 
 /// The classifier over a sliding window of what an estimator was fed (module docs).
 #[derive(Clone, Debug)]
@@ -118,6 +124,22 @@ pub struct MotionHold {
     estimated: EstimatedBlocks,
     reference: ReferenceSigmas,
     current: Vec<InformationFlag>,
+    /// Whether the latest state changed the class (or gave the first one).
+    changed: bool,
+    /// The calibration over the last window, when `monitor.rewind` is on.
+    history: Option<CalibrationHistory>,
+}
+
+/// A rewind over the classifier's latency ([`MotionHold::rewind`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Rewind {
+    /// `U U^T (c(t - W) [-] c(t))` (7, calibration error coordinates), to inject into the estimate.
+    pub delta: DVector<f64>,
+    /// The variance to give back to `P_cc` (7 x 7 PSD), when the estimator keeps one.
+    pub release: Option<DMatrix<f64>>,
+    /// One record per held direction: source [`FlagSource::Rewound`], `information` the
+    /// correction along the direction.
+    pub flags: Vec<InformationFlag>,
 }
 
 impl MotionHold {
@@ -135,6 +157,8 @@ impl MotionHold {
             estimated,
             reference,
             current: Vec::new(),
+            changed: false,
+            history: None,
         }
     }
 
@@ -158,12 +182,18 @@ impl MotionHold {
             config
                 .motion
                 .thresholds(&imu.noise, 1.0 / imu.rate_hz, 1.0 / sensor.camera.rate_hz);
-        Some(Self::new(
+        let hold = Self::new(
             OnlineMotionMonitor::new(config.motion.window_s, thresholds),
             global_pose,
             estimated,
             config.reference_sigmas(&sensor.calibration_initial),
-        ))
+        );
+        Some(Self {
+            history: config
+                .rewind
+                .then(|| CalibrationHistory::new(config.motion.window_s)),
+            ..hold
+        })
     }
 
     /// [`OnlineMotionMonitor::push_imu_until`].
@@ -176,7 +206,10 @@ impl MotionHold {
     /// `information` 0: the classifier measures none).
     pub fn push_state(&mut self, state: StateSample, r_ci: &Rot3) -> &[InformationFlag] {
         let t = state.t;
+        let before = self.monitor.current().map(|c| c.motion);
         self.monitor.push_state(state);
+        let after = self.monitor.current().map(|c| c.motion);
+        self.changed = after.is_some() && after != before;
         self.current = match self.monitor.current() {
             None => Vec::new(),
             Some(class) => unsupported_directions(&class, self.global_pose, r_ci)
@@ -199,6 +232,65 @@ impl MotionHold {
                 .collect(),
         };
         &self.current
+    }
+
+    /// After [`MotionHold::push_state`] at the state's time `t`: records the estimator's
+    /// `calibration` there (with its `P_cc` when it keeps one) and, when that state's class just
+    /// started holding directions and a snapshot lies at or before the window's start `t - W`,
+    /// returns the rewind along them ([`super::rewind`]; the snapshot recorded is then the rewound
+    /// estimate). `None` without `monitor.rewind` or without a rewind to make.
+    pub fn rewind(
+        &mut self,
+        t: f64,
+        calibration: &Calibration,
+        covariance: Option<&DMatrix<f64>>,
+    ) -> Option<Rewind> {
+        let history = self.history.as_mut()?;
+        let class = self.monitor.current().map(|c| c.motion);
+        let start = history
+            .window_start(t)
+            .filter(|_| self.changed && !self.current.is_empty());
+        let rewind = start.zip(class).and_then(|(then, class)| {
+            let u = held_basis(&self.current);
+            let delta = rewind_correction(&u, calibration, &then.calibration);
+            let release = match (covariance, &then.covariance) {
+                (Some(now), Some(then)) => Some(variance_release(&u, now, then)?),
+                _ => None,
+            };
+            let flags = self
+                .current
+                .iter()
+                .map(|f| {
+                    let r = f.block.range();
+                    let along = (r.clone().zip(f.direction))
+                        .map(|(i, d)| d * delta[i])
+                        .sum();
+                    InformationFlag {
+                        information: along,
+                        source: FlagSource::Rewound(class),
+                        ..*f
+                    }
+                })
+                .collect();
+            Some(Rewind {
+                delta,
+                release,
+                flags,
+            })
+        });
+        let mut snapshot = CalibrationSnapshot {
+            t,
+            calibration: *calibration,
+            covariance: covariance.cloned(),
+        };
+        if let Some(r) = &rewind {
+            snapshot.calibration = calibration.perturbed(r.delta.as_slice());
+            if let (Some(p), Some(release)) = (snapshot.covariance.as_mut(), &r.release) {
+                *p += release;
+            }
+        }
+        history.push(snapshot);
+        rewind
     }
 
     /// The directions held now.
@@ -359,5 +451,70 @@ mod tests {
             ..config
         };
         assert!(MotionHold::for_estimator(&no_motion, &data.sensor, false, estimated).is_none());
+    }
+
+    #[test]
+    fn the_rewind_is_made_once_when_the_class_starts_holding_and_undoes_the_window() {
+        let data = data(Motion::OneAxisRotation);
+        let config = InformationMonitorConfig {
+            protect: true,
+            hold: Hold::Motion,
+            rewind: true,
+            ..InformationMonitorConfig::default()
+        };
+        let estimated = EstimatedBlocks::default();
+        let mut hold = MotionHold::for_estimator(&config, &data.sensor, false, estimated).unwrap();
+        // An estimate drifting along p_CI x and y, with the variance of p_CI y shrinking.
+        let estimate = |t: f64| {
+            let calibration = Calibration {
+                r_ci: Rot3::identity(),
+                p_ci: Vec3::new(0.002 * t, 0.001 * t, 0.0),
+                t_d: 0.0,
+            };
+            let mut p = DMatrix::identity(7, 7) * 1e-4;
+            p[(4, 4)] = 1e-4 / (1.0 + t);
+            (calibration, p)
+        };
+        let mut rewinds = Vec::new();
+        for s in states(&data) {
+            hold.push_imu_until(&data.imu, s.t);
+            hold.push_state(s, &Rot3::identity());
+            let (calibration, p) = estimate(s.t);
+            if let Some(r) = hold.rewind(s.t, &calibration, Some(&p)) {
+                rewinds.push((s.t, calibration, p, r));
+            }
+        }
+        assert_eq!(rewinds.len(), 1);
+        let (t, calibration, p, r) = &rewinds[0];
+        let then = t - config.motion.window_s;
+        let (then_calibration, then_p) = estimate(then);
+        let back = calibration.perturbed(r.delta.as_slice());
+        // y goes back to the window's start (1.5 mm), x stays (up to the classified axis's
+        // tilt off y, measured 1.8e-7 m); the variance of y is given back.
+        assert!(
+            (back.p_ci.y - then_calibration.p_ci.y).abs() < 1e-6,
+            "{back:?} at {t}"
+        );
+        assert!((back.p_ci.x - calibration.p_ci.x).abs() < 1e-6, "{back:?}");
+        let release = r.release.as_ref().unwrap();
+        let lost = then_p[(4, 4)] - p[(4, 4)];
+        assert!((release[(4, 4)] - lost).abs() < 1e-3 * lost, "{release}");
+        assert!(
+            (release.norm() - release[(4, 4)]).abs() < 1e-3 * lost,
+            "{release}"
+        );
+        let record = r.flags[0];
+        assert_eq!(r.flags.len(), 1);
+        assert_eq!(record.source.reason(), "motion-rewound:one-axis-rotation");
+        let expected = then_calibration.p_ci.y - calibration.p_ci.y;
+        assert!((record.information - expected).abs() < 1e-5, "{record:?}");
+        // Without the option, no history and no rewind.
+        let plain = InformationMonitorConfig {
+            rewind: false,
+            ..config
+        };
+        let mut hold = MotionHold::for_estimator(&plain, &data.sensor, false, estimated).unwrap();
+        let (calibration, _) = estimate(2.0);
+        assert!(hold.rewind(2.0, &calibration, None).is_none());
     }
 }

@@ -127,6 +127,67 @@ pub fn check_motion_hold(
     })
 }
 
+/// What the rewind (`monitor.rewind`) did on a restarted one-axis rotation about IMU y
+/// ([`check_rewind`]): the translation error along y (m) at the data's start, at the start of the
+/// window of the first hold (`first held - window_s`, the first sample at or after it), at the
+/// first hold and at the end.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RewindCheck {
+    pub first_held: f64,
+    pub start: f64,
+    pub window_start: f64,
+    pub at_hold: f64,
+    pub end: f64,
+    /// The `motion-rewound` records and the largest `|correction|` among them.
+    pub rewinds: usize,
+    pub largest: f64,
+}
+
+/// The rewinds recorded among `flags` (`motion-rewound` rows).
+pub fn rewinds(flags: &[InformationFlag]) -> impl Iterator<Item = &InformationFlag> {
+    flags
+        .iter()
+        .filter(|f| matches!(f.source, FlagSource::Rewound(_)))
+}
+
+/// Restarts the one-axis rotation `data` near the truth ([`start_near_truth`]) and runs
+/// `run(data, rewind)` (an estimator holding the motion's directions) with and without the
+/// rewind; `window_s` the classifier's window. `None` without a known truth, a held direction or
+/// samples.
+pub fn check_rewind(
+    mut data: Dataset,
+    window_s: f64,
+    run: impl Fn(&Dataset, bool) -> (Evaluation, Vec<InformationFlag>),
+) -> Option<[RewindCheck; 2]> {
+    start_near_truth(&mut data)?;
+    Some([
+        rewind_check(&data, window_s, run(&data, true))?,
+        rewind_check(&data, window_s, run(&data, false))?,
+    ])
+}
+
+fn rewind_check(
+    data: &Dataset,
+    window_s: f64,
+    (e, flags): (Evaluation, Vec<InformationFlag>),
+) -> Option<RewindCheck> {
+    let t0 = data.groundtruth.first()?.t;
+    let first = motion_held_times(&flags).into_iter().reduce(f64::min)?;
+    let [start, end] = along_from(&e, t0, 1)?;
+    let [window_start, _] = along_from(&e, first - window_s, 1)?;
+    let [at_hold, _] = along_from(&e, first, 1)?;
+    let rewound: Vec<f64> = rewinds(&flags).map(|f| f.information.abs()).collect();
+    Some(RewindCheck {
+        first_held: first - t0,
+        start,
+        window_start,
+        at_hold,
+        end,
+        rewinds: rewound.len(),
+        largest: rewound.into_iter().fold(0.0, f64::max),
+    })
+}
+
 /// Error norms of each block, `[rotation (deg), translation (m), |t_d| (s)]`.
 pub fn block_errors(e: &FinalCalibrationError) -> [f64; 3] {
     CalibrationBlock::ALL.map(|b| e.of(b))
