@@ -75,13 +75,15 @@ pub fn propagate_across_gaps(
     let first = samples
         .partition_point(|s| s.t <= state.t)
         .saturating_sub(1);
-    let last = samples.partition_point(|s| s.t < t_b).min(samples.len());
+    // One past the first sample at or after `t_b`: the pair around `t_b` is visited too, so a
+    // propagation that ends inside a gap gets its part of the gap's noise.
+    let last = (samples.partition_point(|s| s.t < t_b) + 1).min(samples.len());
     for pair in samples[first..last.max(first)].windows(2) {
         let (s0, s1) = (pair[0].t, pair[1].t);
-        if s1 - s0 <= 2.0 * period || s1 <= state.t {
+        let (start, end) = (s0.max(state.t), s1.min(t_b));
+        if s1 - s0 <= 2.0 * period || end <= start {
             continue;
         }
-        let (start, end) = (s0.max(state.t), s1.min(t_b));
         propagate_state(state, samples, start, noise, fej)?;
         let gap_noise = checks.gap_noise(noise, samples, period, (start, end));
         propagate_state(state, samples, end, &gap_noise, fej)?;
@@ -206,6 +208,38 @@ mod tests {
         // Without FEJ the direction is not preserved.
         let plain = out.phi * yaw_direction(&first);
         assert!((plain - expected).norm() > 1e-3 * expected.norm());
+    }
+
+    /// Stopping inside an IMU gap (a global pose there, say) and going on gives the covariance of
+    /// one call through the gap: the part of the gap before the stop gets its share of the gap's
+    /// noise. Measured: 5.3e-4 relative (the bridge enters as an equivalent white density, whose
+    /// position terms depend on where a piece ends; without a gap the split agrees to 1e-6); 0.15
+    /// when the pair around the stop was skipped, which dropped the gap noise before it.
+    #[test]
+    fn a_propagation_that_stops_inside_a_gap_gets_its_share_of_the_gap_noise() {
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let mut s = samples(&mut rng);
+        s.drain(10..30); // a gap from 22.5 ms to 75 ms
+        let calibration = Calibration {
+            r_ci: exp_so3(&Vec3::new(0.0, 0.1, 0.0)),
+            p_ci: Vec3::zeros(),
+            t_d: 0.0,
+        };
+        let start = FilterState::new(
+            0.001,
+            random_state(&mut rng),
+            calibration,
+            DMatrix::identity(22, 22) * 1e-4,
+        );
+        let gaps = (&ImuChecks::default(), 0.0025);
+        let noise = ImuNoise::default();
+        let mut whole = start.clone();
+        propagate_across_gaps(&mut whole, &s, 0.09, &noise, gaps, true).unwrap();
+        let mut split = start;
+        propagate_across_gaps(&mut split, &s, 0.05, &noise, gaps, true).unwrap();
+        propagate_across_gaps(&mut split, &s, 0.09, &noise, gaps, true).unwrap();
+        let err = (&whole.covariance - &split.covariance).norm() / whole.covariance.norm();
+        assert!(err < 1e-2, "relative difference {err:e}");
     }
 
     #[test]
