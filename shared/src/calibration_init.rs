@@ -382,16 +382,17 @@ pub fn estimate_from_rates(
         .fold(f64::INFINITY, f64::min)
         .max(1e-4);
     let count = ((range.1 - range.0) / step).floor() as usize;
-    let scores: Vec<f64> = (0..=count)
-        .map(|k| score(range.0 + k as f64 * step))
-        .collect();
+    // Clamped: `range.0 + count * step` may pass `range.1` by rounding.
+    let shift = |k: usize| (range.0 + k as f64 * step).min(range.1);
+    let scores: Vec<f64> = (0..=count).map(|k| score(shift(k))).collect();
     let (best, &peak) = scores
         .iter()
         .enumerate()
         .max_by(|a, b| a.1.total_cmp(b.1))
         .expect("at least one shift");
-    let at = range.0 + best as f64 * step;
-    if peak < MIN_CORRELATION || best == 0 || best == count {
+    let at = shift(best);
+    // A NaN correlation (constant rates) is no peak.
+    if peak.is_nan() || peak < MIN_CORRELATION || best == 0 || best == count {
         return Err(InitError::NoPeak {
             t_d: at,
             correlation: peak,

@@ -123,18 +123,24 @@ fn write_monitor(
     let mut events = report.events;
     events.extend(monitor::information_events(flags, report.update_interval));
     events.sort_by(|a, b| a.t.total_cmp(&b.t));
-    let held = flags
-        .iter()
-        .filter(|f| matches!(f.source, FlagSource::Motion(_)))
-        .count();
-    if flags.len() > held {
-        println!(
-            "information detector: {} flagged directions",
-            flags.len() - held
-        );
-    }
-    if held > 0 {
-        println!("motion hold: {held} held directions");
+    let count =
+        |source: fn(&FlagSource) -> bool| flags.iter().filter(|f| source(&f.source)).count();
+    let lines = [
+        (
+            "information detector: flagged directions",
+            count(|s| matches!(s, FlagSource::Information)),
+        ),
+        (
+            "motion hold: held directions",
+            count(|s| matches!(s, FlagSource::Motion(_))),
+        ),
+        (
+            "motion hold: rewound directions",
+            count(|s| matches!(s, FlagSource::Rewound(_))),
+        ),
+    ];
+    for (what, n) in lines.into_iter().filter(|(_, n)| *n > 0) {
+        println!("{what}: {n}");
     }
     monitor::write_degeneracy_csv(out, &events)
         .map_err(|e| format!("writing {}: {e}", out.join("degeneracy.csv").display()))?;
