@@ -172,27 +172,17 @@ fn a_burst_of_ten_percent_outlier_tracks_is_gated() {
 /// per sensor) after the first second, and the filter's settings with that range.
 fn saturated() -> (Dataset, MsckfConfig) {
     let clean = faulty_dataset(DURATION, FaultConfig::default());
-    let range = |f: fn(&ImuSample) -> [f64; 3]| {
-        let mut v: Vec<f64> = clean.imu.iter().flat_map(f).map(f64::abs).collect();
-        v.sort_by(f64::total_cmp);
-        v[v.len() - v.len() / 500]
-    };
-    let (gyro_range, accel_range) = (range(|s| s.w.into()), range(|s| s.a.into()));
+    let saturation = Saturation::exceeded_by(&clean.imu, 500, (1.0, DURATION)).unwrap();
     let data = faulty_dataset(
         DURATION,
         FaultConfig {
-            imu_saturation: Some(Saturation {
-                start: 1.0,
-                length: DURATION,
-                gyro_range,
-                accel_range,
-            }),
+            imu_saturation: Some(saturation),
             ..FaultConfig::default()
         },
     );
     let mut config = MsckfConfig::default();
-    config.imu_checks.gyro_range = Some(gyro_range);
-    config.imu_checks.accel_range = Some(accel_range);
+    config.imu_checks.gyro_range = Some(saturation.gyro_range);
+    config.imu_checks.accel_range = Some(saturation.accel_range);
     (data, config)
 }
 

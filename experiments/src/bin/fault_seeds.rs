@@ -39,7 +39,6 @@ use vicalib_shared::calibration_init::{bearings, RateHistory};
 use vicalib_shared::dataset::Dataset;
 use vicalib_shared::estimate::{evaluate, EstimateSample, FinalCalibrationError, RunHistory};
 use vicalib_shared::geometry::{rotation_error, Rot3};
-use vicalib_shared::imu::ImuSample;
 use vicalib_shared::sim::{simulate, FaultConfig, Saturation, SimConfig};
 use vicalib_shared::state::{index, CalibrationBlock};
 use vicalib_smoother::{run_smoother_detailed, SmootherConfig};
@@ -213,24 +212,15 @@ fn smoother(case: &'static str, data: &Dataset) -> Outcome {
 /// clean readings' components, clipped from 1 s on, and the filter told that range.
 /// `clean` is the data of `seed` without a fault.
 fn saturated(clean: &Dataset, seed: u64, duration: f64) -> (Dataset, MsckfConfig) {
-    let range = |f: fn(&ImuSample) -> [f64; 3]| {
-        let mut v: Vec<f64> = clean.imu.iter().flat_map(f).map(f64::abs).collect();
-        v.sort_by(f64::total_cmp);
-        v[v.len() - v.len() / 500]
-    };
-    let (gyro_range, accel_range) = (range(|s| s.w.into()), range(|s| s.a.into()));
+    let saturation = Saturation::exceeded_by(&clean.imu, 500, (1.0, duration))
+        .expect("the simulation gives readings");
     let faults = FaultConfig {
-        imu_saturation: Some(Saturation {
-            start: 1.0,
-            length: duration,
-            gyro_range,
-            accel_range,
-        }),
+        imu_saturation: Some(saturation),
         ..FaultConfig::default()
     };
     let mut config = MsckfConfig::default();
-    config.imu_checks.gyro_range = Some(gyro_range);
-    config.imu_checks.accel_range = Some(accel_range);
+    config.imu_checks.gyro_range = Some(saturation.gyro_range);
+    config.imu_checks.accel_range = Some(saturation.accel_range);
     (dataset(seed, duration, faults), config)
 }
 

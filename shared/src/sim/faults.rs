@@ -34,6 +34,7 @@ use super::noise::{stream, Stream};
 use super::SimError;
 use crate::dataset::{CalibrationPrior, Dataset};
 use crate::geometry::{exp_so3, Vec3};
+use crate::imu::ImuSample;
 use crate::state::Calibration;
 use nalgebra::Vector2;
 use rand::RngExt;
@@ -76,6 +77,30 @@ pub struct Saturation {
     pub length: f64,
     pub gyro_range: f64,
     pub accel_range: f64,
+}
+
+impl Saturation {
+    /// Clipping from `start` for `length` s at each sensor's range that one in `one_in` of the
+    /// absolute reading components of `imu` reach or pass (`one_in = 500`: the 99.8th percentile);
+    /// `None` without readings or with `one_in` zero.
+    pub fn exceeded_by(
+        imu: &[ImuSample],
+        one_in: usize,
+        (start, length): (f64, f64),
+    ) -> Option<Self> {
+        let range = |f: fn(&ImuSample) -> [f64; 3]| {
+            let mut v: Vec<f64> = imu.iter().flat_map(f).map(f64::abs).collect();
+            v.sort_by(f64::total_cmp);
+            v.get(v.len().checked_sub(v.len().checked_div(one_in)?.max(1))?)
+                .copied()
+        };
+        Some(Self {
+            start,
+            length,
+            gyro_range: range(|s| s.w.into())?,
+            accel_range: range(|s| s.a.into())?,
+        })
+    }
 }
 
 /// A fraction of the tracks turned into gross outliers over an interval.
@@ -262,6 +287,28 @@ fn setting(key: &str, ok: bool, expected: &str, found: impl ToString) -> Result<
 mod tests {
     use super::*;
     use crate::sim::{simulate, SimConfig};
+
+    #[test]
+    fn the_saturation_range_is_reached_by_one_reading_component_in_n() {
+        // Components 1, 1, 1, 2, 2, 2, ..., 500 (gyro) and twice that (accelerometer): one in
+        // 500 of the 1500 is the top 3, all at 500.
+        let imu: Vec<ImuSample> = (1..=500)
+            .map(|k| ImuSample {
+                t: k as f64,
+                w: Vec3::repeat(k as f64),
+                a: Vec3::new(-2.0, 2.0, 2.0) * k as f64,
+            })
+            .collect();
+        let s = Saturation::exceeded_by(&imu, 500, (1.0, 2.0)).unwrap();
+        assert_eq!(
+            (s.gyro_range, s.accel_range, s.start, s.length),
+            (500.0, 1000.0, 1.0, 2.0)
+        );
+        let s = Saturation::exceeded_by(&imu, 5, (1.0, 2.0)).unwrap();
+        assert_eq!((s.gyro_range, s.accel_range), (401.0, 802.0));
+        assert_eq!(Saturation::exceeded_by(&[], 500, (1.0, 2.0)), None);
+        assert_eq!(Saturation::exceeded_by(&imu, 0, (1.0, 2.0)), None);
+    }
 
     fn config(faults: FaultConfig) -> SimConfig {
         SimConfig {
