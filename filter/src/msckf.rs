@@ -529,6 +529,9 @@ impl Msckf {
             );
             let on = [blocks.rotation, blocks.translation, blocks.time_offset];
             restart_calibration(state, new, sigmas, on);
+            if let Some(monitor) = self.monitor.as_mut() {
+                monitor.forget_calibration_history();
+            }
             self.tracks = Tracks::default();
             self.ended.clear();
             rates.clear();

@@ -154,6 +154,13 @@ pub struct InformationMonitor {
 }
 
 impl InformationMonitor {
+    /// After a calibration restart: the motion hold's rewind forgets the values before it.
+    pub fn forget_calibration_history(&mut self) {
+        if let Some(motion) = self.motion.as_mut() {
+            motion.forget_calibration_history();
+        }
+    }
+
     /// A monitor of the `estimated` blocks, relative to `prior` unless `config.reference` is set.
     pub fn new(
         config: InformationMonitorConfig,

@@ -143,6 +143,14 @@ pub struct Rewind {
 }
 
 impl MotionHold {
+    /// Forgets the calibration history a rewind goes back to (the estimator restarted its
+    /// calibration: a rewind must not return to the rejected values).
+    pub fn forget_calibration_history(&mut self) {
+        if let Some(history) = self.history.as_mut() {
+            history.clear();
+        }
+    }
+
     /// The hold of the `estimated` blocks with `global_pose` measurements, the flags' prior
     /// information from `reference` (the information monitor's reference sigmas).
     pub fn new(

@@ -82,6 +82,12 @@ impl CalibrationHistory {
         self.snapshots.len()
     }
 
+    /// Forgets every snapshot: after the estimator restarts its calibration, the values before
+    /// the restart are no window start to go back to.
+    pub fn clear(&mut self) {
+        self.snapshots.clear();
+    }
+
     pub fn is_empty(&self) -> bool {
         self.snapshots.is_empty()
     }
@@ -193,5 +199,10 @@ mod tests {
         short.push(snapshot(10));
         short.push(snapshot(11));
         assert_eq!(short.window_start(1.6), Some(&snapshot(10)));
+        // After a calibration restart: only snapshots pushed since then are window starts.
+        history.clear();
+        assert!(history.window_start(4.0).is_none());
+        history.push(snapshot(41));
+        assert_eq!(history.window_start(4.1), Some(&snapshot(41)));
     }
 }
