@@ -20,6 +20,11 @@
 //!   (ground truth or a static spell), which the data need not have; the estimates before it stand.
 //!   A frame whose IMU time falls inside a gap is dropped (counted): its clone would rest on
 //!   interpolated readings only, and its `t_d` Jacobian on an interpolated rate.
+//! - A frame whose IMU time `stamp - t_d_hat` the state has already passed is dropped (counted in
+//!   [`FilterStats::frames_behind_state`]): the state cannot go back, and a clone made at the
+//!   current time instead would put the frame's pose where it was not. This follows a
+//!   re-initialization that raises `t_d` by more than the time since the last frame: the frames
+//!   stamped within that rise are lost, and the filter goes on with the next one.
 //! - Dropped frames need nothing: tracks carry their ids across them.
 //! - Outlier tracks are removed by the chi-squared gate of the feature update.
 //! - A calibration prior the data contradict (or a state gone wrong) is detected from the gate's
@@ -50,7 +55,7 @@ use std::collections::VecDeque;
 use vicalib_shared::calibration_init::{bearings, RateHistory};
 use vicalib_shared::dataset::{CalibrationPrior, Frame, GlobalPose, SensorConfig};
 use vicalib_shared::estimate::EstimateSample;
-use vicalib_shared::imu::{interpolate, ImuNoise, ImuSample, ImuScreen, ScreenReport};
+use vicalib_shared::imu::{interpolate, is_gap, ImuNoise, ImuSample, ImuScreen, ScreenReport};
 use vicalib_shared::monitor::information::InformationFlag;
 use vicalib_shared::rejection::{Inconsistency, RejectionCheck};
 use vicalib_shared::sensors::MeasurementKind;
@@ -73,6 +78,9 @@ pub struct FilterStats {
     pub frames_before_start: usize,
     /// Frames dropped because their IMU time falls in an IMU gap (no readings to clone them with).
     pub frames_in_imu_gap: usize,
+    /// Frames dropped because their IMU time `stamp - t_d` is before the state's time, which has
+    /// passed it (after `t_d` grew, as a re-initialization can make it).
+    pub frames_behind_state: usize,
     pub global_poses: usize,
     pub features: UpdateStats,
 }
@@ -95,7 +103,7 @@ pub struct Msckf {
     config: MsckfConfig,
     sensor: Sensor,
     noise: ImuNoise,
-    /// Nominal IMU sample spacing (s), `1 / rate_hz`: longer intervals are gaps.
+    /// Nominal IMU sample spacing (s), `1 / rate_hz`, the period of the gap rule (`is_gap`).
     imu_period: f64,
     global_pose_sigma: Option<(f64, f64)>,
     prior: CalibrationPrior,
@@ -418,14 +426,18 @@ impl Msckf {
             self.stats.frames_before_start += 1;
             return Ok(());
         }
-        // A t_d correction by a global pose update between queueing and now can move the frame a
-        // few microseconds before the last processed event: it is cloned at the current time.
-        let t = t.max(state.t);
+        // The state cannot go back: a frame whose IMU time it has passed is dropped, not cloned
+        // at a time that is not its own. That happens after `t_d` grew (a re-initialization that
+        // raises it by more than the time since the last event; a global pose update's correction).
+        if t < state.t {
+            self.stats.frames_behind_state += 1;
+            return Ok(());
+        }
         let after = self
             .imu
             .partition_point(|s| s.t <= t)
             .min(self.imu.len() - 1);
-        if after > 0 && self.imu[after].t - self.imu[after - 1].t > 2.0 * self.imu_period {
+        if after > 0 && is_gap(self.imu[after].t - self.imu[after - 1].t, self.imu_period) {
             self.stats.frames_in_imu_gap += 1;
             return Ok(());
         }
@@ -501,7 +513,15 @@ impl Msckf {
         let range = (old.t_d - reach, old.t_d + reach);
         // Blocks held fixed keep their values; the guard compares what would be restarted.
         let b_g = state.imu.b_g;
-        let outcome = rates.estimate(&b_g, range).and_then(|estimate| {
+        // The rates computed once for the estimate and the guard. With `t_d` held fixed the
+        // rotation is fitted at the held value, the one the filter will use with it.
+        let snapshot = rates.snapshot();
+        let fitted = if blocks.time_offset {
+            snapshot.estimate(&b_g, range)
+        } else {
+            snapshot.rotation_at(&b_g, old.t_d)
+        };
+        let outcome = fitted.and_then(|estimate| {
             let new = Calibration {
                 r_ci: if blocks.rotation {
                     estimate.r_ci
@@ -515,7 +535,7 @@ impl Msckf {
                 },
                 ..old
             };
-            let comparison = rates.compare(&b_g, (&old.r_ci, old.t_d), (&new.r_ci, new.t_d))?;
+            let comparison = snapshot.compare(&b_g, (&old.r_ci, old.t_d), (&new.r_ci, new.t_d))?;
             Ok((new, estimate, comparison))
         });
         // A rejected candidate: the report still says the covariance is wrong, so the

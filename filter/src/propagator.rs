@@ -26,7 +26,9 @@
 
 use crate::state::FilterState;
 use vicalib_shared::geometry::{skew, Mat3};
-use vicalib_shared::imu::{propagate, ImuChecks, ImuError, ImuNoise, ImuSample, Matrix15, GRAVITY};
+use vicalib_shared::imu::{
+    is_gap, propagate, ImuChecks, ImuError, ImuNoise, ImuSample, Matrix15, GRAVITY,
+};
 use vicalib_shared::state::{index, ImuState};
 
 /// Propagates `state` to the IMU time `t_b >= state.t` through `samples`.
@@ -59,8 +61,8 @@ pub fn propagate_state(
     Ok(())
 }
 
-/// [`propagate_state`] through `samples` nominally `period` seconds apart, each sample interval
-/// longer than twice the period (an IMU gap) with the noise `checks.gap_noise` gives it (the
+/// [`propagate_state`] through `samples` nominally `period` seconds apart (`1 / imu.rate_hz`), each
+/// sample interval that is an IMU gap (`vicalib_shared::imu::is_gap`) with the noise `checks.gap_noise` gives it (the
 /// Brownian-bridge variance of the unmeasured motion, `vicalib_shared::imu::ImuChecks::gap_noise`
 /// gives the formula) and `noise` elsewhere. Chaining the pieces gives the same mean and transition
 /// as one call.
@@ -81,7 +83,7 @@ pub fn propagate_across_gaps(
     for pair in samples[first..last.max(first)].windows(2) {
         let (s0, s1) = (pair[0].t, pair[1].t);
         let (start, end) = (s0.max(state.t), s1.min(t_b));
-        if s1 - s0 <= 2.0 * period || end <= start {
+        if !is_gap(s1 - s0, period) || end <= start {
             continue;
         }
         propagate_state(state, samples, start, noise, fej)?;

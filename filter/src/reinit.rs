@@ -3,7 +3,9 @@
 //! the last seconds (`vicalib_shared::calibration_init`) and the calibration restarts: its
 //! covariance reset to the [`ReinitializationConfig`] sigmas, its cross-covariances with the IMU
 //! state zeroed, the clones and tracks (made with the rejected calibration, whose `t_d` set the
-//! clones' times) dropped. The IMU state and its covariance are kept, and so is `p_CI`.
+//! clones' times) dropped. The IMU state and its covariance are kept, and so is `p_CI`. (Restarting
+//! `p_CI` at the prior guess instead was tried on 20 seeds and not kept: docs/RELIABILITY.md,
+//! "Over other seeds".)
 //!
 //! The guard (`RateComparison::accepts`) decides the values it restarts at: the candidate when
 //! the rates explain it at least twice as well as the current calibration, else the current

@@ -1,14 +1,14 @@
 //! The filter on faulty sensor data (`vicalib_shared::sim::FaultConfig`): each fault is detected
 //! and handled as `msckf.rs` documents, the health check (`health.rs`, run after every frame) never
 //! fails, and for the faults the filter survives the final calibration stays within the bounds of
-//! the clean run (`calibration.rs`, [`common::CLEAN_BOUNDS`]).
+//! the clean run (`calibration.rs`, `vicalib_shared::estimate::CLEAN_BOUNDS`).
 
 mod common;
 
-use common::{faulty_dataset, CLEAN_BOUNDS};
+use common::faulty_dataset;
 use vicalib_filter::{feed_dataset, msckf::start_for, FilterError, Msckf, MsckfConfig};
 use vicalib_shared::dataset::Dataset;
-use vicalib_shared::estimate::{evaluate, FinalCalibrationError, RunHistory};
+use vicalib_shared::estimate::{evaluate, FinalCalibrationError, RunHistory, CLEAN_BOUNDS};
 use vicalib_shared::geometry::Vec3;
 use vicalib_shared::imu::{interpolate, screen_all, ImuSample};
 use vicalib_shared::sim::{FaultConfig, Interval, OutlierBurst, Saturation};
@@ -215,13 +215,7 @@ fn a_frozen_imu_is_detected_dropped_and_bridged() {
 /// fails and is recorded), and the restarted calibration converges within the clean bounds.
 #[test]
 fn a_calibration_prior_far_outside_its_sigma_is_reported_and_reinitialized() {
-    let data = faulty_dataset(
-        DURATION,
-        FaultConfig {
-            initial_calibration_offset_sigma: 10.0,
-            ..FaultConfig::default()
-        },
-    );
+    let data = prior_10_sigma_off(DURATION);
     let (mut filter, result) = run(&data, &MsckfConfig::default());
     result.expect("the filter runs on");
     filter.health().expect("healthy");
@@ -249,6 +243,98 @@ fn a_calibration_prior_far_outside_its_sigma_is_reported_and_reinitialized() {
     let (mut filter, _) = run(&data, &config);
     assert!(filter.inconsistencies().len() >= 3 && filter.reinitializations().is_empty());
     assert!(final_errors(&mut filter, &data).rotation_deg > 10.0);
+}
+
+/// `duration` seconds with the calibration prior 10 sigma off (40 deg, 0.87 m, `t_d` 0.2 s high).
+fn prior_10_sigma_off(duration: f64) -> Dataset {
+    faulty_dataset(
+        duration,
+        FaultConfig {
+            initial_calibration_offset_sigma: 10.0,
+            ..FaultConfig::default()
+        },
+    )
+}
+
+/// The 10-sigma prior with its time offset on the other side of the truth (`t_d` 0.2 s low, the
+/// rotation 40 deg and `p_CI` 0.87 m off), over `duration` seconds.
+fn prior_with_t_d_low(duration: f64) -> Dataset {
+    let mut data = prior_10_sigma_off(duration);
+    let truth = data.sensor.calibration_truth.unwrap();
+    let guess = &mut data.sensor.calibration_initial.guess;
+    guess.t_d = 2.0 * truth.t_d - guess.t_d;
+    data
+}
+
+/// A re-initialization that raises `t_d` by more than a frame period (the prior's `t_d` 0.2 s
+/// low): the frames whose IMU time `stamp - t_d` the state has then passed are dropped and
+/// counted, never cloned at another time. Every frame processed is at its own IMU time, the
+/// stamp minus the `t_d` the filter held when it came (the estimate before it), the state stays
+/// healthy (checked after every frame), and the filter runs to the end.
+#[test]
+fn frames_the_state_has_passed_after_t_d_grows_are_dropped() {
+    let data = prior_with_t_d_low(20.0);
+    let (mut filter, result) = run(&data, &MsckfConfig::default());
+    result.expect("the filter runs on");
+    filter.health().expect("healthy");
+    let frame_period = 1.0 / data.sensor.camera.rate_hz;
+    let raised = filter.reinitializations().iter().any(|r| {
+        r.accepted() && matches!(&r.outcome, Ok((c, _, _)) if c.t_d - r.old.t_d > frame_period)
+    });
+    assert!(raised, "{:?}", filter.reinitializations());
+    let samples = filter.take_estimates();
+    for pair in samples.windows(2) {
+        let expected = pair[1].stamp - pair[0].calibration.t_d;
+        assert!(
+            (pair[1].t - expected).abs() < 1e-9 && pair[1].t > pair[0].t,
+            "frame {} processed at {} s, its IMU time {expected} s",
+            pair[1].stamp,
+            pair[1].t
+        );
+    }
+    let behind = filter.stats().frames_behind_state;
+    assert!(behind > 0, "{:?}", filter.stats());
+    let processed = filter.stats().frames + filter.stats().frames_before_start + behind;
+    assert_eq!(processed, data.frames.len());
+    let last = samples.last().expect("estimates");
+    assert!(last.stamp >= data.frames.last().unwrap().stamp - 1.0);
+    eprintln!(
+        "{behind} frames dropped; re-initializations {:?}",
+        filter
+            .reinitializations()
+            .iter()
+            .map(|r| (r.t - data.imu[0].t, r.old.t_d, r.accepted()))
+            .collect::<Vec<_>>()
+    );
+}
+
+/// With `t_d` held fixed (at the truth here) the re-initialization fits the rotation at the held
+/// `t_d`, not at one it searched and does not use: every candidate keeps it, and the calibration
+/// recovers from the rotation 40 deg off.
+#[test]
+fn with_t_d_held_fixed_the_rotation_is_refitted_at_the_held_value() {
+    let mut data = prior_10_sigma_off(DURATION);
+    let truth = data.sensor.calibration_truth.unwrap();
+    data.sensor.calibration_initial.guess.t_d = truth.t_d;
+    let mut config = MsckfConfig::default();
+    config.estimate.time_offset = false;
+    let (mut filter, result) = run(&data, &config);
+    result.expect("the filter runs on");
+    filter.health().expect("healthy");
+    let attempts = filter.reinitializations().to_vec();
+    assert!(attempts.iter().any(|r| r.accepted()), "{attempts:?}");
+    for r in &attempts {
+        if let Ok((candidate, estimate, _)) = &r.outcome {
+            assert_eq!(
+                (candidate.t_d, estimate.t_d),
+                (truth.t_d, truth.t_d),
+                "{r:?}"
+            );
+        }
+    }
+    let f = final_errors(&mut filter, &data);
+    eprintln!("t_d held: {f:?}, {} reports", attempts.len());
+    assert!(f.rotation_deg < 1.0 && f.time_offset_s == 0.0, "{f:?}");
 }
 
 /// The numbers quoted in docs/RELIABILITY.md ("Sensor faults") for the filter: the final
@@ -328,13 +414,7 @@ fn print_the_final_errors_after_each_fault() {
                 .collect::<Vec<_>>()
         );
     }
-    let data = faulty_dataset(
-        DURATION,
-        FaultConfig {
-            initial_calibration_offset_sigma: 10.0,
-            ..FaultConfig::default()
-        },
-    );
+    let data = prior_10_sigma_off(DURATION);
     let config = MsckfConfig {
         reinitialize_on_inconsistency: false,
         ..MsckfConfig::default()

@@ -345,35 +345,13 @@ pub fn estimate_from_rates(
     range: (f64, f64),
 ) -> Result<RateCalibration, InitError> {
     let integral = RateIntegral::new(imu, b_g);
-    // The pairs whose interval the IMU covers at every shift of the range.
-    let covered: Vec<&CameraRate> = camera
-        .iter()
-        .filter(|c| {
-            integral.at(c.from - range.1).is_some() && integral.at(c.to - range.0).is_some()
-        })
-        .collect();
-    if covered.len() < MIN_PAIRS {
-        return Err(InitError::TooFewPairs {
-            pairs: covered.len(),
-        });
-    }
+    let covered = covered_pairs(camera, &integral, range)?;
     let norms: Vec<f64> = covered.iter().map(|c| c.w.norm()).collect();
-    let spread = spread(&norms);
-    if spread.is_nan() || spread < MIN_RATE_SPREAD {
-        return Err(InitError::NoRotation { spread });
-    }
-    let imu_rates = |t_d: f64| -> Vec<Vec3> {
-        covered
-            .iter()
-            .map(|c| {
-                integral
-                    .mean(c.from - t_d, c.to - t_d)
-                    .expect("covered at every shift of the range")
-            })
-            .collect()
-    };
     let score = |t_d: f64| {
-        let imu_norms: Vec<f64> = imu_rates(t_d).iter().map(|w| w.norm()).collect();
+        let imu_norms: Vec<f64> = imu_rates(&covered, &integral, t_d)
+            .iter()
+            .map(|w| w.norm())
+            .collect();
         correlation(&norms, &imu_norms)
     };
     let step = imu
@@ -406,8 +384,69 @@ pub fn estimate_from_rates(
     } else {
         0.0
     };
-    let t_d = at + offset.clamp(-0.5, 0.5) * step;
-    let aligned = imu_rates(t_d);
+    fit_rotation(&covered, &integral, at + offset.clamp(-0.5, 0.5) * step)
+}
+
+/// `R_CI` alone from the camera rates and the IMU samples aligned at a given `t_d` (module docs,
+/// step 3, no search): for an estimator that holds `t_d` fixed, whose rotation must fit the rates
+/// at the `t_d` it keeps, not at one it does not use. The same failures as
+/// [`estimate_from_rates`] but the missing peak; the correlation reported is the one at `t_d`.
+pub fn rotation_from_rates(
+    camera: &[CameraRate],
+    imu: &[ImuSample],
+    b_g: &Vec3,
+    t_d: f64,
+) -> Result<RateCalibration, InitError> {
+    let integral = RateIntegral::new(imu, b_g);
+    let covered = covered_pairs(camera, &integral, (t_d, t_d))?;
+    fit_rotation(&covered, &integral, t_d)
+}
+
+/// The camera rates whose interval the IMU covers at every shift of `range`; an error with fewer
+/// than [`MIN_PAIRS`] of them or with too little rotation to align in time.
+fn covered_pairs<'a>(
+    camera: &'a [CameraRate],
+    integral: &RateIntegral,
+    range: (f64, f64),
+) -> Result<Vec<&'a CameraRate>, InitError> {
+    let covered: Vec<&CameraRate> = camera
+        .iter()
+        .filter(|c| {
+            integral.at(c.from - range.1).is_some() && integral.at(c.to - range.0).is_some()
+        })
+        .collect();
+    if covered.len() < MIN_PAIRS {
+        return Err(InitError::TooFewPairs {
+            pairs: covered.len(),
+        });
+    }
+    let norms: Vec<f64> = covered.iter().map(|c| c.w.norm()).collect();
+    let spread = spread(&norms);
+    if spread.is_nan() || spread < MIN_RATE_SPREAD {
+        return Err(InitError::NoRotation { spread });
+    }
+    Ok(covered)
+}
+
+/// The IMU's mean rate over each of `covered`'s intervals shifted by `t_d` (covered, so present).
+fn imu_rates(covered: &[&CameraRate], integral: &RateIntegral, t_d: f64) -> Vec<Vec3> {
+    covered
+        .iter()
+        .map(|c| {
+            integral
+                .mean(c.from - t_d, c.to - t_d)
+                .expect("covered at every shift of the range")
+        })
+        .collect()
+}
+
+/// Step 3 at `t_d`: the Wahba fit of the pairs aligned there, with its correlation and residual.
+fn fit_rotation(
+    covered: &[&CameraRate],
+    integral: &RateIntegral,
+    t_d: f64,
+) -> Result<RateCalibration, InitError> {
+    let aligned = imu_rates(covered, integral, t_d);
     let pairs = || covered.iter().zip(&aligned).map(|(c, w)| (c.w, *w, 1.0));
     let r_ci = wahba(pairs()).ok_or(InitError::Degenerate)?;
     let residual = (pairs()
@@ -415,10 +454,12 @@ pub fn estimate_from_rates(
         .sum::<f64>()
         / covered.len() as f64)
         .sqrt();
+    let norms: Vec<f64> = covered.iter().map(|c| c.w.norm()).collect();
+    let imu_norms: Vec<f64> = aligned.iter().map(|w| w.norm()).collect();
     Ok(RateCalibration {
         r_ci,
         t_d,
-        correlation: score(t_d),
+        correlation: correlation(&norms, &imu_norms),
         pairs: covered.len(),
         residual,
     })
@@ -519,7 +560,7 @@ pub fn compare_on_rates(
 
 /// The recent frames (their bearings) and IMU samples an estimator keeps for a
 /// re-initialization: at most `span` seconds of frames (bounded memory). The camera rates are
-/// computed only when an estimate is asked for.
+/// computed only when asked for ([`RateHistory::snapshot`]), not with every frame.
 #[derive(Clone, Debug)]
 pub struct RateHistory {
     span: f64,
@@ -566,10 +607,18 @@ impl RateHistory {
             .collect()
     }
 
+    /// The camera rates and IMU samples the history holds now, the rates computed once for every
+    /// estimate and comparison made on them (a re-initialization makes both).
+    pub fn snapshot(&self) -> RateSnapshot {
+        RateSnapshot {
+            camera: self.camera_rates(),
+            imu: self.imu.iter().copied().collect(),
+        }
+    }
+
     /// [`estimate_from_rates`] on what the history holds.
     pub fn estimate(&self, b_g: &Vec3, range: (f64, f64)) -> Result<RateCalibration, InitError> {
-        let imu: Vec<ImuSample> = self.imu.iter().copied().collect();
-        estimate_from_rates(&self.camera_rates(), &imu, b_g, range)
+        self.snapshot().estimate(b_g, range)
     }
 
     /// [`compare_on_rates`] on what the history holds.
@@ -579,13 +628,42 @@ impl RateHistory {
         current: (&Rot3, f64),
         candidate: (&Rot3, f64),
     ) -> Result<RateComparison, InitError> {
-        let imu: Vec<ImuSample> = self.imu.iter().copied().collect();
-        compare_on_rates(&self.camera_rates(), &imu, b_g, current, candidate)
+        self.snapshot().compare(b_g, current, candidate)
     }
 
     /// Forgets the frames (after a re-initialization, the next one needs new data).
     pub fn clear(&mut self) {
         self.frames.clear();
+    }
+}
+
+/// What a [`RateHistory`] held at one moment ([`RateHistory::snapshot`]): its camera rates and IMU
+/// samples, for the estimate and the guard's comparison on the same rates.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RateSnapshot {
+    pub camera: Vec<CameraRate>,
+    pub imu: Vec<ImuSample>,
+}
+
+impl RateSnapshot {
+    /// [`estimate_from_rates`] on these rates.
+    pub fn estimate(&self, b_g: &Vec3, range: (f64, f64)) -> Result<RateCalibration, InitError> {
+        estimate_from_rates(&self.camera, &self.imu, b_g, range)
+    }
+
+    /// [`rotation_from_rates`] on these rates.
+    pub fn rotation_at(&self, b_g: &Vec3, t_d: f64) -> Result<RateCalibration, InitError> {
+        rotation_from_rates(&self.camera, &self.imu, b_g, t_d)
+    }
+
+    /// [`compare_on_rates`] on these rates.
+    pub fn compare(
+        &self,
+        b_g: &Vec3,
+        current: (&Rot3, f64),
+        candidate: (&Rot3, f64),
+    ) -> Result<RateComparison, InitError> {
+        compare_on_rates(&self.camera, &self.imu, b_g, current, candidate)
     }
 }
 
@@ -749,6 +827,41 @@ mod tests {
         }
         // The same calibration on both sides is never "clearly better".
         assert!(!compare(&right, &right).accepts());
+    }
+
+    /// A snapshot computes the camera rates once and gives what the history's own calls give;
+    /// the rotation at a held `t_d` is fitted there: at the true `t_d` as near as the search's, at
+    /// one 60 ms off another rotation, and `t_d` comes back as held.
+    #[test]
+    fn a_snapshot_serves_the_estimate_the_guard_and_a_rotation_at_a_held_time_offset() {
+        let data = data(8.0, false);
+        let truth = data.sensor.calibration_truth.unwrap();
+        let b_g = data.groundtruth[0].state.b_g;
+        let history = history(&data);
+        let snapshot = history.snapshot();
+        assert_eq!(snapshot.camera, history.camera_rates());
+        let range = (truth.t_d - 0.2, truth.t_d + 0.2);
+        let searched = snapshot.estimate(&b_g, range).unwrap();
+        assert_eq!(Ok(searched), history.estimate(&b_g, range));
+        let right = (&truth.r_ci, truth.t_d);
+        let other = (&searched.r_ci, searched.t_d);
+        assert_eq!(
+            snapshot.compare(&b_g, right, other),
+            history.compare(&b_g, right, other)
+        );
+        let degrees = |r: &Rot3| rotation_error(&truth.r_ci, r).norm().to_degrees();
+        let at_truth = snapshot.rotation_at(&b_g, truth.t_d).unwrap();
+        assert_eq!(at_truth.t_d, truth.t_d);
+        assert!(degrees(&at_truth.r_ci) < 15.0, "{at_truth:?}");
+        let held = truth.t_d + 0.06;
+        let at_held = snapshot.rotation_at(&b_g, held).unwrap();
+        assert_eq!(at_held.t_d, held);
+        assert!(at_held.correlation < searched.correlation, "{at_held:?}");
+        assert!(rotation_error(&at_held.r_ci, &searched.r_ci).norm() > 1e-3);
+        assert!(matches!(
+            snapshot.rotation_at(&b_g, 1e3),
+            Err(InitError::TooFewPairs { pairs: 0 })
+        ));
     }
 
     #[test]

@@ -6,12 +6,13 @@
 //! ([`ImuChecks::gap_noise`], the same model as the filter's): over a gap of length `T` the
 //! preintegrated rotation and velocity covariances grow by `q_g^2 T^3 / 12` and `q_a^2 T^3 / 12`
 //! (a Brownian bridge). The whole keyframe interval (one camera period) takes one raised density,
-//! which spreads the gap's variance over the interval. A gap is a sample spacing above twice the
-//! recording's nominal one (its first spacing, `Smoother`'s `imu_period`).
+//! which spreads the gap's variance over the interval. A gap is a sample spacing above 1.5 times the
+//! recording's nominal one (`vicalib_shared::imu::is_gap`; the nominal spacing is the recording's
+//! first, `Smoother`'s `imu_period`).
 
 use vicalib_shared::imu::{gaps_within, ImuChecks, ImuNoise, ImuSample};
 
-/// Whether the samples between `t0` and `t1` leave a gap, a spacing above `2 period` (module docs;
+/// Whether the samples between `t0` and `t1` leave a gap, a spacing above `1.5 period` (module docs;
 /// `period` is the recording's, not the first spacing of `samples`, which a stream prunes).
 pub(crate) fn crosses_gap(samples: &[ImuSample], period: f64, t0: f64, t1: f64) -> bool {
     gaps_within(samples, period, t0, t1).next().is_some()

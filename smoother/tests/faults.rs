@@ -1,12 +1,12 @@
 //! The smoother on faulty sensor data (`vicalib_shared::sim::FaultConfig`): each fault is handled
 //! as `run.rs` and `imu_gaps.rs` document, and for the faults it survives the final calibration
-//! stays within the bounds of the clean run (`accuracy.rs`, [`support::CLEAN_BOUNDS`]).
+//! stays within the bounds of the clean run (`accuracy.rs`, `estimate::CLEAN_BOUNDS`).
 
 mod support;
 
-use support::{random_with_faults, CLEAN_BOUNDS};
+use support::random_with_faults;
 use vicalib_shared::dataset::Dataset;
-use vicalib_shared::estimate::{evaluate, FinalCalibrationError};
+use vicalib_shared::estimate::{evaluate, FinalCalibrationError, CLEAN_BOUNDS};
 use vicalib_shared::geometry::rotation_error;
 use vicalib_shared::sim::{FaultConfig, Interval, OutlierBurst, Saturation};
 use vicalib_smoother::{

@@ -37,7 +37,9 @@ use vicalib_filter::state::FilterState;
 use vicalib_filter::{feed_dataset, msckf::start_for, Msckf, MsckfConfig};
 use vicalib_shared::calibration_init::{bearings, RateHistory};
 use vicalib_shared::dataset::Dataset;
-use vicalib_shared::estimate::{evaluate, EstimateSample, FinalCalibrationError, RunHistory};
+use vicalib_shared::estimate::{
+    evaluate, EstimateSample, FinalCalibrationError, RunHistory, CLEAN_BOUNDS,
+};
 use vicalib_shared::geometry::{rotation_error, Rot3};
 use vicalib_shared::sim::{simulate, FaultConfig, Saturation, SimConfig};
 use vicalib_shared::state::{index, CalibrationBlock};
@@ -45,10 +47,6 @@ use vicalib_smoother::{run_smoother_detailed, SmootherConfig};
 
 /// Default length of every run (s), as in the fault tests (`--duration` sets another).
 const DURATION: f64 = 40.0;
-
-/// The final calibration errors of the clean 40 s run (`filter/tests/calibration.rs`,
-/// `smoother/tests/accuracy.rs`): rotation (deg), translation norm (m), |time offset| (s).
-const CLEAN_BOUNDS: (f64, f64, f64) = (0.1, 5e-3, 0.5e-3);
 
 /// The feature gate of the smoother's wrong-prior test (a normal quantile, 99%).
 const SMOOTHER_GATE: f64 = 2.33;

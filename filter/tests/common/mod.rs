@@ -38,7 +38,3 @@ pub fn faulty_dataset(duration: f64, faults: vicalib_shared::sim::FaultConfig) -
     };
     simulate(&config).expect("the default simulation runs")
 }
-
-/// The final calibration errors the clean 40 s random-motion run stays within
-/// (`calibration.rs`): rotation (deg), translation norm (m), |time offset| (s).
-pub const CLEAN_BOUNDS: (f64, f64, f64) = (0.1, 5e-3, 0.5e-3);

@@ -50,7 +50,7 @@ pub use sensor_toml::toml_error;
 pub(crate) use sensor_toml::{format as format_sensor_toml, parse_table as parse_sensor_table};
 pub use time::{ns_to_seconds, seconds_to_ns};
 pub use types::*;
-pub use warnings::{dataset_warnings, DatasetWarning, GAP_PERIODS};
+pub use warnings::{dataset_warnings, DatasetWarning};
 
 use crate::imu::ImuSample;
 use std::path::Path;

@@ -1,18 +1,16 @@
 //! What a dataset may hold but a user should hear about: the readers accept it, `vicalib run` prints
 //! it to stderr (file and line) and continues.
 //!
-//! So far one kind: a gap in `imu.csv`, a sample more than [`GAP_PERIODS`] nominal periods
-//! (`1 / imu.rate_hz` of `sensor.toml`) after the previous one. Real logs drop samples; the
+//! So far one kind: a gap in `imu.csv`, a sample more than `GAP_FACTOR` (1.5) nominal periods
+//! (`1 / imu.rate_hz` of `sensor.toml`) after the previous one (`crate::imu::is_gap`, the rule the
+//! estimators use too). Real logs drop samples; the
 //! estimators propagate across a gap, so it is not an error (how far they can is theirs to decide).
 
 use super::file_names::IMU;
 use super::types::Dataset;
+use crate::imu::is_gap;
 use std::fmt;
 use std::path::{Path, PathBuf};
-
-/// A time step of `imu.csv` longer than this many nominal periods is reported as a gap (1.5: a
-/// single dropped sample is a gap, timestamp jitter is not).
-pub const GAP_PERIODS: f64 = 1.5;
 
 /// One thing worth telling about a dataset, at `path:line`.
 #[derive(Clone, Debug, PartialEq)]
@@ -44,7 +42,7 @@ pub fn dataset_warnings(dir: &Path, dataset: &Dataset) -> Vec<DatasetWarning> {
         .enumerate()
         .filter_map(|(k, pair)| {
             let step = pair[1].t - pair[0].t;
-            (step > GAP_PERIODS * period).then(|| DatasetWarning {
+            is_gap(step, period).then(|| DatasetWarning {
                 path: path.clone(),
                 // Sample k + 1 is on line k + 3: the header is line 1, sample 0 line 2.
                 line: k + 3,

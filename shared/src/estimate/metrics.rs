@@ -46,6 +46,14 @@ pub struct Nees {
     pub time_offset: Option<f64>,
 }
 
+/// The final calibration errors a clean 40 s run of the paper setup stays within, for
+/// [`FinalCalibrationError::within`]: rotation 0.1 deg, translation norm 5 mm, |time offset|
+/// 0.5 ms. They are issue #4's accuracy bounds for both estimators on the test seed
+/// (`filter/tests/calibration.rs`, `smoother/tests/accuracy.rs`); the fault tests and the
+/// `fault-seeds` program compare against them. Over other seeds the clean runs miss the 5 mm on
+/// about half (docs/RELIABILITY.md, "Over other seeds").
+pub const CLEAN_BOUNDS: (f64, f64, f64) = (0.1, 5e-3, 0.5e-3);
+
 /// Final calibration errors, as written to `summary.json`.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct FinalCalibrationError {

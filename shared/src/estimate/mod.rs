@@ -7,6 +7,7 @@ pub mod output;
 
 pub use metrics::{
     evaluate, interpolate_truth, Evaluation, FinalCalibrationError, MeanNees, Nees, SampleError,
+    CLEAN_BOUNDS,
 };
 
 use crate::geometry::Vec3;

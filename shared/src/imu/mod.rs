@@ -13,15 +13,16 @@
 //! into pieces at every sample strictly inside `(t_a, t_b)`; the ends need not be sample times (e.g. a
 //! clone at `stamp - t_d`). Within each sample interval the readings are the quadratic through the
 //! interval's two samples and the sample before them, which the interval's pieces, the ends and
-//! [`interpolate`] all evaluate (third-order integration); across a gap (an interval more than 1.5
-//! times the one before it) they are the line through its two samples, since the quadratic would
-//! magnify the samples' noise there (`samples.rs`). **Keep one sample before the interval
+//! [`interpolate`] all evaluate (third-order integration); across a gap (an interval more than
+//! [`GAP_FACTOR`] (1.5) times the one before it, [`is_gap`]) they are the line through its two
+//! samples, since the quadratic would magnify the samples' noise there (`samples.rs`). **Keep one sample before the interval
 //! holding `t_a` in the slice** (two samples at or before `t_a`): without it the first interval falls
 //! back to linear readings, which is less accurate and gives other numbers than a longer slice would.
 //! Times outside the samples are errors ([`ImuError`]).
 
 mod error;
 mod factor;
+mod gap;
 mod interpolant;
 mod kernel;
 mod preintegration;
@@ -34,6 +35,7 @@ mod types;
 
 pub use error::ImuError;
 pub use factor::{residual, ImuFactor, ImuFactorLinearization, Vector15};
+pub use gap::{is_gap, GAP_FACTOR};
 pub use kernel::{white_noise_covariance, ErrorStep, ImuIncrement, Matrix6, Matrix9, Matrix9x6};
 pub use preintegration::{BiasCorrected, Preintegrated};
 pub use propagation::{propagate, Matrix15, Propagation};

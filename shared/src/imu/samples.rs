@@ -1,6 +1,7 @@
 //! Reading a sorted IMU sample slice at arbitrary times: the interpolant of the sample interval around
 //! a time, and the cutting of an interval into pieces (rules in the [module docs](super)).
 
+use super::gap::is_gap;
 use super::interpolant::Interpolant;
 use super::{ImuError, ImuSample};
 use std::cmp::Ordering;
@@ -68,25 +69,20 @@ fn interpolant(samples: &[ImuSample], k: usize) -> Result<Interpolant, ImuError>
         Some(previous) if !is_later(start, previous) => {
             return Err(ImuError::UnsortedSamples { index: k })
         }
-        Some(previous) if is_gap(previous, start, end) => None,
+        Some(previous) if after_gap(previous, start, end) => None,
         previous => previous,
     };
     Ok(Interpolant::new(previous, start, end))
 }
 
-/// Whether the interval `[start, end]` is a gap: longer than [`GAP_RATIO`] times the spacing before
-/// it. Its readings are then the line through its two samples. The quadratic takes its curvature from
+/// Whether the interval `[start, end]` is a gap ([`is_gap`], the spacing before it as the period):
+/// its readings are then the line through its two samples. The quadratic takes its curvature from
 /// the sample `h` before the interval: across an interval of length `T >> h` a noise `n` on the
 /// interval's first sample enters the integral of the readings as `n T^2 / (6 h)` (2.7 s times `n`
 /// over a 0.2 s gap at 400 Hz), while the line weighs each node's noise by `T / 2` (0.1 s).
-fn is_gap(previous: &ImuSample, start: &ImuSample, end: &ImuSample) -> bool {
-    end.t - start.t > GAP_RATIO * (start.t - previous.t)
+fn after_gap(previous: &ImuSample, start: &ImuSample, end: &ImuSample) -> bool {
+    is_gap(end.t - start.t, start.t - previous.t)
 }
-
-/// A sample interval longer than this many times the one before it is a gap ([`is_gap`]): above
-/// timestamp jitter, below the ratio 2 of one dropped sample (the dataset's gap warning also starts
-/// at 1.5 periods).
-const GAP_RATIO: f64 = 1.5;
 
 /// `Ok` when `t` lies within the samples' time span (false for NaN).
 fn check_range(samples: &[ImuSample], t: f64) -> Result<(), ImuError> {

@@ -15,7 +15,7 @@
 //!
 //! Dropping leaves a gap in place of the bad stretch, so the estimator sees one kind of fault.
 
-use super::ImuSample;
+use super::{is_gap, ImuSample};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
@@ -75,7 +75,7 @@ impl ImuChecks {
     }
 
     /// The white-noise densities to integrate `[t0, t1]` with, given the gaps of `samples` (sample
-    /// intervals longer than `2 period`, [`gaps_within`]) that overlap it; `noise` itself when there
+    /// intervals longer than 1.5 `period`, [`gaps_within`]) that overlap it; `noise` itself when there
     /// are none.
     ///
     /// Across a gap of length `T` the readings are the line through the samples around it
@@ -126,9 +126,9 @@ impl ImuChecks {
     }
 }
 
-/// The gaps of `samples` (sorted) that meet `[t0, t1]`: sample intervals longer than `2 period`
-/// that hold a point of it, each as its length and its overlap with `[t0, t1]` (zero when `[t0, t1]`
-/// is a point inside the gap).
+/// The gaps of `samples` (sorted) that meet `[t0, t1]`: the sample intervals holding a point of it
+/// that are gaps ([`is_gap`]) for the nominal sample period `period` (`1 / imu.rate_hz`), each as
+/// its length and its overlap with `[t0, t1]` (zero when `[t0, t1]` is a point inside the gap).
 pub fn gaps_within(
     samples: &[ImuSample],
     period: f64,
@@ -140,7 +140,7 @@ pub fn gaps_within(
     samples[from..to.max(from)]
         .windows(2)
         .map(|w| (w[0].t, w[1].t))
-        .filter(move |(s0, s1)| s1 - s0 > 2.0 * period && *s0 <= t1 && *s1 >= t0)
+        .filter(move |(s0, s1)| is_gap(s1 - s0, period) && *s0 <= t1 && *s1 >= t0)
         .map(move |(s0, s1)| (s1 - s0, (s1.min(t1) - s0.max(t0)).max(0.0)))
 }
 
@@ -173,7 +173,7 @@ impl std::error::Error for ImuGap {}
 pub struct ScreenReport {
     pub saturated: usize,
     pub frozen: usize,
-    /// Gaps between kept samples longer than twice the typical spacing, and the longest (s).
+    /// Gaps between kept samples ([`is_gap`] against the smallest spacing seen), and the longest (s).
     pub gaps: usize,
     pub longest_gap: f64,
 }
@@ -189,7 +189,8 @@ pub struct ImuScreen {
     /// Whether the current run is frozen (its repeats are dropped).
     frozen: bool,
     last_kept: Option<f64>,
-    /// The smallest spacing seen between kept samples (the nominal period, for counting gaps).
+    /// The smallest spacing seen between kept samples: the screen's estimate of the nominal period
+    /// (it is not told `imu.rate_hz`), for counting gaps.
     period: f64,
     report: ScreenReport,
 }
@@ -257,7 +258,7 @@ impl ImuScreen {
                     max_gap: self.checks.max_gap,
                 });
             }
-            if gap > 2.0 * self.period {
+            if is_gap(gap, self.period) {
                 self.report.gaps += 1;
                 self.report.longest_gap = self.report.longest_gap.max(gap);
             }

@@ -71,7 +71,8 @@ impl SmoothSignal {
 
 /// Smooth random measurements on `[t0, t1]` at about 400 Hz, with jittered (non-uniform) spacing;
 /// the first and last samples lie at `t0` and `t1`. The jitter (up to 0.1 periods) keeps every
-/// spacing below 1.5 times the one before it, so no interval is a gap (`samples::is_gap`).
+/// spacing at most 1.5 times the one before it, so no interval is a gap to the interpolant
+/// (`gap::is_gap`, whose doc comment gives the bound).
 pub fn random_samples(rng: &mut ChaCha8Rng, t0: f64, t1: f64) -> Vec<ImuSample> {
     let w_offset = random_vec3(rng, 0.5);
     let w = SmoothSignal::random(rng, w_offset, 1.0);

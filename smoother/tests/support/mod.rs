@@ -168,7 +168,3 @@ pub fn random_with_faults(faults: vicalib_shared::sim::FaultConfig) -> Dataset {
     };
     vicalib_shared::sim::simulate(&config).unwrap()
 }
-
-/// The final calibration errors the clean run stays within (`accuracy.rs`): rotation (deg),
-/// translation norm (m), |time offset| (s).
-pub const CLEAN_BOUNDS: (f64, f64, f64) = (0.1, 5e-3, 5e-4);
