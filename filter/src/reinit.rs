@@ -21,6 +21,7 @@
 use crate::state::{FilterState, CLONES};
 use serde::{Deserialize, Serialize};
 use vicalib_shared::calibration_init::{InitError, RateCalibration, RateComparison};
+use vicalib_shared::restart::RESTART_SIGMAS;
 use vicalib_shared::state::{index, Calibration};
 
 /// Settings of the re-initialization (`reinitialization` of the filter's configuration).
@@ -33,10 +34,8 @@ pub struct ReinitializationConfig {
     /// Default 20 (the prior can be 10 sigma off, and the correlation needs room on both sides).
     pub search_sigmas: f64,
     /// Sigmas of the restarted calibration: rotation (rad), translation (m), time offset (s);
-    /// `None`: the prior's. Defaults 0.3 rad and 0.05 s, the accuracy of the rate initializer with
-    /// 1 px noise at 10 Hz (translation parallax limits it: within 14 deg and 52 ms in
-    /// `calibration_init`'s tests), and 1 m for `p_CI`, which is not re-estimated (its error is
-    /// whatever the rejected prior's was; a lever arm is rarely longer).
+    /// `None`: the prior's. Defaults `vicalib_shared::restart::RESTART_SIGMAS` (0.3 rad, 1 m,
+    /// 0.05 s; the reasons are there).
     pub sigma_theta: Option<f64>,
     pub sigma_p: Option<f64>,
     pub sigma_t_d: Option<f64>,
@@ -47,9 +46,9 @@ impl Default for ReinitializationConfig {
         Self {
             history: 6.0,
             search_sigmas: 20.0,
-            sigma_theta: Some(0.3),
-            sigma_p: Some(1.0),
-            sigma_t_d: Some(0.05),
+            sigma_theta: Some(RESTART_SIGMAS.0),
+            sigma_p: Some(RESTART_SIGMAS.1),
+            sigma_t_d: Some(RESTART_SIGMAS.2),
         }
     }
 }

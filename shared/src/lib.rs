@@ -13,6 +13,7 @@ pub mod interrupt;
 pub mod monitor;
 pub mod observability;
 pub mod rejection;
+pub mod restart;
 pub mod sensors;
 pub mod sim;
 pub mod state;

@@ -51,10 +51,21 @@ pub struct SmootherConfig {
     pub prior_check: RejectionCheckConfig,
     /// At the first report of `prior_check`, remove the initial calibration prior (centred on the
     /// guess the data contradict) from the marginalization prior (`Prior::remove_initial_calibration`),
-    /// so that it no longer pulls the estimate toward that guess. Default on: it lowers the
-    /// translation bias after a wrong prior and changes nothing without a report
-    /// (docs/RELIABILITY.md).
+    /// so that it no longer pulls the estimate toward that guess. Applies to the reports that do
+    /// not restart the calibration (`restart_calibration_on_inconsistency`; a restart removes
+    /// that term with the rest).
+    /// Default on: it lowers the translation bias after a wrong prior and changes nothing without
+    /// a report (docs/RELIABILITY.md).
     pub drop_prior_on_inconsistency: bool,
+    /// At a report of `prior_check` that rejects the initial estimate (the first, on the check's
+    /// first full window of frames) and at every report after it, restart the calibration, and
+    /// keep restarting it while it converges (`smoother/src/recovery.rs`): the prior's calibration
+    /// information, linearized at calibrations the data reject, is replaced by a weak prior at the
+    /// restart sigmas centred at the current estimate. It includes the removal of
+    /// `drop_prior_on_inconsistency`, which applies to the other reports and when this is off.
+    /// Default on: it removes the bias that information left (docs/RELIABILITY.md) and changes
+    /// nothing without a report.
+    pub restart_calibration_on_inconsistency: bool,
 }
 
 impl Default for SmootherConfig {
@@ -77,6 +88,7 @@ impl Default for SmootherConfig {
             imu_checks: ImuChecks::default(),
             prior_check: RejectionCheckConfig::default(),
             drop_prior_on_inconsistency: true,
+            restart_calibration_on_inconsistency: true,
         }
     }
 }

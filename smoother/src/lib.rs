@@ -14,6 +14,7 @@
 //! - `marginalization`, `prior`: the oldest keyframe into a first-estimate linear prior;
 //! - [`inspection`]: spectrum, rank, nullspace and marginal information of the window;
 //! - `protection`: the information monitor and the step that holds weak calibration directions;
+//! - `recovery`: the calibration's restarts after an inconsistency report;
 //! - `stream`: [`SmootherStream`], the smoother fed one measurement at a time with bounded buffers.
 
 mod bounded;
@@ -30,6 +31,7 @@ mod marginalization;
 mod normal_equations;
 mod prior;
 mod protection;
+mod recovery;
 mod run;
 mod smoother;
 mod solver;

@@ -108,7 +108,7 @@ pub(crate) fn congruence_3x3(m: &mut DMatrix<f64>, o: usize, r: &Mat3) {
 }
 
 /// The information `diag(1 / sigma^2)` of the calibration prior `[theta_c, p_CI, t_d]`.
-fn calibration_information(calibration: &CalibrationPrior) -> DVector<f64> {
+pub(crate) fn calibration_information(calibration: &CalibrationPrior) -> DVector<f64> {
     let mut information = DVector::zeros(CALIBRATION_DIM);
     information
         .fixed_rows_mut::<3>(0)
@@ -226,6 +226,57 @@ impl Prior {
         (self.h, self.g, self.c) = residual_form(&self.h, &self.g);
     }
 
+    /// Restarts the prior's calibration: the prior becomes its marginal on the other blocks plus an
+    /// independent calibration prior of information `diag(information)` centred at `at`, which
+    /// becomes the calibration block's linearization point.
+    ///
+    /// With the prior's quadratic `delta^T g + delta^T H delta / 2` split into the calibration `c`
+    /// and the rest `r`, minimizing it over `delta_c` leaves the Schur complement
+    /// `H_rr - H_rc H_cc^+ H_cr`, `g_r - H_rc H_cc^+ g_c` (the pseudo-inverse: `H` is positive
+    /// semi-definite, so `H_cr` and `g_c` lie in the range of `H_cc` and this is the exact
+    /// minimum; for a definite `H` it is the inverse of the covariance marginal on `r`). So the
+    /// keyframes keep what the marginalized data said about them, the calibration unknown, and
+    /// nothing of what those data said about the calibration remains, in particular no Jacobian
+    /// evaluated at a calibration the data since rejected. The calibration's new term
+    /// `e^T diag(information) e / 2`, `e = c [-] at`, is `h_cc = diag(information)`, `g_c = 0` about
+    /// `lin = at`, with no cross terms. No-op without a calibration block.
+    pub(crate) fn restart_calibration(&mut self, at: Calibration, information: &DVector<f64>) {
+        let mut o = 0;
+        let mut found = None;
+        for (k, block) in self.blocks.iter().enumerate() {
+            if matches!(block, PriorBlock::Calibration { .. }) {
+                found = Some((k, o));
+            }
+            o += block.dim();
+        }
+        let Some((k, o)) = found else {
+            return;
+        };
+        let n = self.g.len();
+        let calibration = o..o + CALIBRATION_DIM;
+        let rest: Vec<usize> = (0..n).filter(|i| !calibration.contains(i)).collect();
+        let h_cc = self
+            .h
+            .view((o, o), (CALIBRATION_DIM, CALIBRATION_DIM))
+            .into_owned();
+        let h_rc = DMatrix::from_fn(rest.len(), CALIBRATION_DIM, |i, j| self.h[(rest[i], o + j)]);
+        let gain = &h_rc * pseudo_inverse(&h_cc);
+        let through_h = &gain * h_rc.transpose();
+        let through_g = &gain * self.g.rows(o, CALIBRATION_DIM);
+        let mut h = DMatrix::zeros(n, n);
+        let mut g = DVector::zeros(n);
+        for (i, &ri) in rest.iter().enumerate() {
+            g[ri] = self.g[ri] - through_g[i];
+            for (j, &rj) in rest.iter().enumerate() {
+                h[(ri, rj)] = self.h[(ri, rj)] - through_h[(i, j)];
+            }
+        }
+        h.view_mut((o, o), (CALIBRATION_DIM, CALIBRATION_DIM))
+            .set_diagonal(information);
+        self.blocks[k] = PriorBlock::Calibration { lin: at };
+        (self.h, self.g, self.c) = residual_form(&h, &g);
+    }
+
     /// The prior's cost at the current estimates, and (with `jacobians`) its Hessian and gradient in
     /// the solver's coordinates. Blocks whose keyframe left the window cannot occur: marginalization
     /// removes them.
@@ -317,6 +368,25 @@ impl Prior {
     }
 }
 
+/// The pseudo-inverse of the symmetric positive semi-definite `h`: its eigenvalues above
+/// [`kept_eigenvalue`] inverted, the others (round-off, or directions without information) zero.
+fn pseudo_inverse(h: &DMatrix<f64>) -> DMatrix<f64> {
+    let n = h.nrows();
+    let symmetric = 0.5 * (h + h.transpose());
+    let Some((values, vectors)) = symmetric_eigen(&symmetric) else {
+        return DMatrix::zeros(n, n);
+    };
+    let largest = values.iter().copied().fold(0.0, f64::max);
+    let inverted = DVector::from_fn(n, |i, _| {
+        if values[i] > kept_eigenvalue(n, largest) {
+            1.0 / values[i]
+        } else {
+            0.0
+        }
+    });
+    &vectors * DMatrix::from_diagonal(&inverted) * vectors.transpose()
+}
+
 /// The quadratic `g^T d + d^T H d / 2` as `|r + J d|^2 / 2`: `H` cut to its significant eigenvalues,
 /// `g` projected onto their span (module docs). Returns `(J^T J, J^T r, r^T r / 2)`.
 fn residual_form(h: &DMatrix<f64>, g: &DVector<f64>) -> (DMatrix<f64>, DVector<f64>, f64) {
@@ -335,4 +405,83 @@ fn residual_form(h: &DMatrix<f64>, g: &DVector<f64>) -> (DMatrix<f64>, DVector<f
     let c = 0.5 * vg.iter().zip(s.iter()).map(|(a, s)| a * a / s).sum::<f64>();
     let h = &v * DMatrix::from_diagonal(&s) * v.transpose();
     (h, &v * vg, c)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use vicalib_shared::geometry::{exp_so3, Rot3};
+
+    /// The restarted prior against the covariance marginal computed directly: on the keyframes
+    /// the inverse of `(H^-1)_rr` with the minimum `(-H^-1 g)_r`, the calibration decoupled with
+    /// the restart information centred at the new point (`g_c = 0`).
+    #[test]
+    fn the_restarted_prior_is_the_marginal_on_the_keyframes_and_a_new_calibration_prior() {
+        let n = KEYFRAME_DIM * 2 + CALIBRATION_DIM;
+        // The calibration between the two keyframes: the block's position is looked up.
+        let o = KEYFRAME_DIM;
+        let a = DMatrix::from_fn(n, n, |i, j| (((i * 7 + j * 13) % 17) as f64 - 8.0) * 0.3);
+        let h = &a * a.transpose() + DMatrix::identity(n, n);
+        let g = DVector::from_fn(n, |i, _| ((i * 5) % 9) as f64 - 4.0);
+        let state = ImuState::at_rest(Rot3::identity(), Vec3::zeros());
+        let old = Calibration {
+            r_ci: Rot3::identity(),
+            p_ci: Vec3::zeros(),
+            t_d: 0.0,
+        };
+        let (h, g, c) = residual_form(&h, &g);
+        let mut prior = Prior {
+            blocks: vec![
+                PriorBlock::Keyframe { id: 0, lin: state },
+                PriorBlock::Calibration { lin: old },
+                PriorBlock::Keyframe { id: 1, lin: state },
+            ],
+            h: h.clone(),
+            g: g.clone(),
+            c,
+        };
+        let at = Calibration {
+            r_ci: exp_so3(&Vec3::new(0.1, -0.2, 0.3)),
+            p_ci: Vec3::new(0.1, 0.0, -0.1),
+            t_d: 0.03,
+        };
+        let information = DVector::from_fn(CALIBRATION_DIM, |i, _| 1.0 + i as f64);
+        prior.restart_calibration(at, &information);
+
+        let rest: Vec<usize> = (0..n)
+            .filter(|i| !(o..o + CALIBRATION_DIM).contains(i))
+            .collect();
+        let covariance = h.clone().cholesky().unwrap().inverse();
+        let marginal = DMatrix::from_fn(rest.len(), rest.len(), |i, j| {
+            covariance[(rest[i], rest[j])]
+        });
+        let expected_h = marginal.clone().cholesky().unwrap().inverse();
+        let minimum = -(&covariance * &g);
+        let got_h = DMatrix::from_fn(rest.len(), rest.len(), |i, j| prior.h[(rest[i], rest[j])]);
+        let got_g = DVector::from_fn(rest.len(), |i, _| prior.g[rest[i]]);
+        let got_minimum = -(got_h.clone().cholesky().unwrap().inverse() * got_g);
+        let expected_minimum = DVector::from_fn(rest.len(), |i, _| minimum[rest[i]]);
+        let e_h = (&got_h - &expected_h).norm() / expected_h.norm();
+        let e_min = (&got_minimum - &expected_minimum).norm() / expected_minimum.norm();
+        assert!(e_h < 1e-9, "marginal information: relative error {e_h:e}");
+        assert!(e_min < 1e-9, "marginal minimum: relative error {e_min:e}");
+        // The calibration: decoupled, the restart information, centred at `at`.
+        let scale = h.norm();
+        for (i, &r) in rest.iter().enumerate() {
+            for k in 0..CALIBRATION_DIM {
+                assert!(
+                    prior.h[(r, o + k)].abs() < 1e-9 * scale,
+                    "cross term {i} {k}"
+                );
+            }
+        }
+        let block = prior.h.view((o, o), (CALIBRATION_DIM, CALIBRATION_DIM));
+        let e_c = (block - DMatrix::from_diagonal(&information)).norm();
+        assert!(e_c < 1e-9 * scale, "calibration block: {e_c:e}");
+        assert!(prior.g.rows(o, CALIBRATION_DIM).norm() < 1e-9 * g.norm());
+        assert_eq!(prior.blocks[1], PriorBlock::Calibration { lin: at });
+        // The marginal is not the old keyframe block: the calibration coupling was eliminated.
+        let old_h = DMatrix::from_fn(rest.len(), rest.len(), |i, j| h[(rest[i], rest[j])]);
+        assert!((&old_h - &expected_h).norm() > 1e-3 * expected_h.norm());
+    }
 }

@@ -38,6 +38,9 @@ pub struct FaultReport {
     /// IMU time at which the initial calibration prior was removed on the first detection
     /// (`drop_prior_on_inconsistency`); `None` if it was not.
     pub prior_dropped: Option<f64>,
+    /// IMU times of the calibration restarts (`restart_calibration_on_inconsistency`): at the
+    /// detections that restart and while the calibration converges after one (`recovery.rs`).
+    pub calibration_restarts: Vec<f64>,
 }
 
 /// A smoother run with what it met on the way.
@@ -92,6 +95,7 @@ pub fn run_smoother_detailed(
         gate_rejected,
         inconsistencies: smoother.inconsistencies().to_vec(),
         prior_dropped: smoother.prior_dropped(),
+        calibration_restarts: smoother.calibration_restarts().to_vec(),
     };
     Ok(SmootherRun {
         history,

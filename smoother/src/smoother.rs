@@ -10,8 +10,9 @@ use crate::inspection::{inspect, inspect_relative_to, HessianReport};
 use crate::linear::Cholesky;
 use crate::marginalization::marginalize_oldest;
 use crate::normal_equations::{linearize, Context, FeatureSet, NormalEquations, Scope};
-use crate::prior::Prior;
+use crate::prior::{calibration_information, Prior};
 use crate::protection::{window_flags, HeldBasis};
+use crate::recovery::Recovery;
 use crate::solver::{fixed_indices, hold_fixed, solve, SolveReport};
 use crate::window::{GlobalPoseLink, Keyframe, Window, KEYFRAME_DIM};
 use crate::SmootherError;
@@ -29,6 +30,7 @@ use vicalib_shared::monitor::information::InformationFlag;
 use vicalib_shared::monitor::online::{held_flags, MotionHold};
 use vicalib_shared::monitor::StateSample;
 use vicalib_shared::rejection::{Inconsistency, RejectionCheck};
+use vicalib_shared::restart::RESTART_SIGMAS;
 use vicalib_shared::sensors::ImuPose;
 use vicalib_shared::state::{index, Calibration};
 
@@ -117,8 +119,15 @@ pub struct Smoother<'a> {
     /// Features tested and rejected by the chi-squared gate (`features.rs`), over the run.
     gate_count: GateCount,
     rejections: RejectionCheck,
-    /// IMU time at which the initial calibration prior was removed (`drop_prior_on_inconsistency`).
+    /// IMU time at which the initial calibration prior was removed (`drop_prior_on_inconsistency`,
+    /// or the first calibration restart).
     prior_dropped: Option<f64>,
+    /// The calibration restarts (`restart_calibration_on_inconsistency`, [`crate::recovery`]).
+    recovery: Recovery,
+    /// IMU times of the restarts.
+    restarts: Vec<f64>,
+    /// Frames whose features the gate tested (those the rejection check counts).
+    tested_frames: usize,
 }
 
 impl<'a> Smoother<'a> {
@@ -171,6 +180,9 @@ impl<'a> Smoother<'a> {
             gate_count: (0, 0),
             rejections: RejectionCheck::default(),
             prior_dropped: None,
+            recovery: Recovery::Idle,
+            restarts: Vec::new(),
+            tested_frames: 0,
         })
     }
 
@@ -294,8 +306,20 @@ impl<'a> Smoother<'a> {
         let check = &self.config.prior_check;
         let reported = self.rejections.detections.len();
         self.rejections.record(check, t, (tested, rejected));
+        if tested > 0 {
+            self.tested_frames += 1;
+        }
         if self.rejections.detections.len() > reported {
-            self.drop_calibration_prior(t);
+            // A first report on the check's first full window of frames: the initial estimate
+            // was rejected from the start (`recovery.rs`); later ones restart only after that.
+            let initial = reported == 0 && self.tested_frames == check.frames;
+            let restart = self.config.restart_calibration_on_inconsistency
+                && (initial || !self.restarts.is_empty());
+            if restart {
+                self.restart_calibration(t);
+            } else {
+                self.drop_calibration_prior(t);
+            }
         }
     }
 
@@ -310,6 +334,36 @@ impl<'a> Smoother<'a> {
             window.prior.remove_initial_calibration(&self.initial);
             self.prior_dropped = Some(t);
         }
+    }
+
+    /// Restarts the calibration at IMU time `t` ([`crate::recovery`]): the prior's calibration
+    /// restarted at the current estimate with the restart sigmas ([`Prior::restart_calibration`],
+    /// `vicalib_shared::restart::RESTART_SIGMAS`), which removes the initial calibration prior too.
+    fn restart_calibration(&mut self, t: f64) {
+        if self.window.is_none() {
+            return;
+        }
+        self.recovery = Recovery::Restarted;
+        self.restarts.push(t);
+        self.prior_dropped.get_or_insert(t);
+        self.restart_prior();
+    }
+
+    /// The prior's part of [`Smoother::restart_calibration`].
+    pub(crate) fn restart_prior(&mut self) {
+        let Some(window) = self.window.as_mut() else {
+            return;
+        };
+        let (theta, p, t_d) = RESTART_SIGMAS;
+        let sigmas = CalibrationPrior {
+            guess: window.calibration,
+            sigma_theta: theta,
+            sigma_p: p,
+            sigma_t_d: t_d,
+        };
+        window
+            .prior
+            .restart_calibration(window.calibration, &calibration_information(&sigmas));
     }
 
     /// Solves the window (Levenberg-Marquardt, [`crate::solver`]), holding the directions of the
@@ -407,6 +461,15 @@ impl<'a> Smoother<'a> {
         self.check_finite()?;
         let estimate = self.estimate_and_joint()?;
         self.last_joint_covariance = estimate.as_ref().map(|(_, joint)| *joint);
+        if let Some((sample, _)) = &estimate {
+            let (c, covariance) = (&sample.calibration, &sample.calibration_covariance);
+            if self
+                .recovery
+                .must_restart(c, covariance, &self.config.estimate)
+            {
+                self.restart_calibration(sample.t);
+            }
+        }
         self.marginalize_if_full()?;
         Ok(estimate.map(|(sample, _)| sample))
     }
@@ -430,6 +493,13 @@ impl<'a> Smoother<'a> {
     /// (`drop_prior_on_inconsistency`).
     pub fn prior_dropped(&self) -> Option<f64> {
         self.prior_dropped
+    }
+
+    /// IMU times of the calibration restarts (`restart_calibration_on_inconsistency`,
+    /// [`crate::recovery`]): at the reports that restart and while the calibration converges after
+    /// one.
+    pub fn calibration_restarts(&self) -> &[f64] {
+        &self.restarts
     }
 
     /// Keyframes in the window.

@@ -71,6 +71,15 @@ fn a_gap_near_a_second_is_integrated_across_with_or_without_the_feature_gate() {
     }
 }
 
+/// [`gated`] with the earlier reaction to a report: the initial calibration prior removed, no
+/// restart.
+fn removed_only() -> SmootherConfig {
+    SmootherConfig {
+        restart_calibration_on_inconsistency: false,
+        ..gated()
+    }
+}
+
 /// The smoother with the chi-squared feature gate at 99%.
 fn gated() -> SmootherConfig {
     SmootherConfig {
@@ -108,20 +117,25 @@ fn dropped_frames_just_work() {
     survives(&data, &SmootherConfig::default());
 }
 
-/// Least squares ends 1.4 deg and 0.27 m off, Huber alone 0.13 deg and 18 mm, the gate alone
-/// (which screens a feature as it joins, not the later sightings of a track turned outlier) 0.38
-/// deg and 0.1 m (`print_the_final_errors_of_each_handling`): the two together stay within the
-/// clean bounds.
-#[test]
-fn a_burst_of_ten_percent_outlier_tracks_is_rejected_by_the_gate_and_the_huber_loss() {
-    let data = random_with_faults(FaultConfig {
+/// The data of the outlier tests: 10% gross outlier tracks from 10 to 20 s.
+fn outlier_burst() -> Dataset {
+    random_with_faults(FaultConfig {
         outlier_bursts: vec![OutlierBurst {
             start: 10.0,
             length: 10.0,
             fraction: 0.1,
         }],
         ..FaultConfig::default()
-    });
+    })
+}
+
+/// Least squares ends 1.4 deg and 0.27 m off, Huber alone 0.13 deg and 18 mm, the gate alone
+/// (which screens a feature as it joins, not the later sightings of a track turned outlier) 0.38
+/// deg and 0.1 m (`print_the_final_errors_of_each_handling`): the two together stay within the
+/// clean bounds.
+#[test]
+fn a_burst_of_ten_percent_outlier_tracks_is_rejected_by_the_gate_and_the_huber_loss() {
+    let data = outlier_burst();
     let robust = SmootherConfig {
         huber: Some(1.345),
         ..gated()
@@ -129,6 +143,21 @@ fn a_burst_of_ten_percent_outlier_tracks_is_rejected_by_the_gate_and_the_huber_l
     let report = survives(&data, &robust);
     assert!(report.gate_rejected > 100, "{report:?}");
     assert!(report.inconsistencies.is_empty(), "{report:?}");
+}
+
+/// With the gate alone the outlier burst raises reports from 11.3 s on, which restart nothing: a
+/// first report after the rejection check's first full window only removes the initial calibration
+/// prior (`recovery.rs`), as the calibration's marginalized information is what holds it against
+/// the bad tracks (restarting there ended 32.5 deg, 40 m off).
+#[test]
+fn a_report_from_an_outlier_burst_does_not_restart_the_calibration() {
+    let data = outlier_burst();
+    let (f, report) = final_errors(&data, &gated());
+    let first = report.inconsistencies.first().expect("reported");
+    assert!(first.t - data.imu[0].t > 5.0, "{first:?}");
+    assert!(report.calibration_restarts.is_empty(), "{report:?}");
+    assert_eq!(report.prior_dropped, Some(first.t));
+    assert!(f.translation_norm_m < 0.5, "{f:?}");
 }
 
 #[test]
@@ -160,25 +189,33 @@ fn saturated_and_frozen_samples_are_dropped_and_bridged() {
     );
 }
 
-/// With the gate, the smoother reports the prior 10 sigma off, removes the initial calibration
-/// prior there (`drop_prior_on_inconsistency`) and converges near the truth by relinearizing. It
-/// does not reach the clean bounds: 0.097 deg, 11.4 mm, 1.0 ms on this seed (with the prior kept
-/// 0.117 deg, 17.2 mm, 1.0 ms; `print_the_final_errors_of_each_handling`), so this asserts 3x
-/// them, which the run with the prior kept fails in translation. (That data without a fault raise
-/// no report, the gap and outlier tests with the gate assert.)
+/// With the gate, the smoother reports the prior 10 sigma off and restarts the calibration there,
+/// and again while it converges (`restart_calibration_on_inconsistency`, `recovery.rs`); the
+/// restarts stop within the first half of the run. It ends within the clean bounds in rotation and
+/// `t_d`, not in translation: 0.036 deg, 7.4 mm, 0.27 ms on this seed
+/// (`print_the_final_errors_of_each_handling`), so translation is asserted within 2x its bound.
+/// With the initial prior only removed it ended 0.097 deg, 11.4 mm, 1.0 ms, which fails this in
+/// all three. (That data without a fault raise no report, the gap and outlier tests with the gate
+/// assert.)
 #[test]
-fn a_calibration_prior_far_outside_its_sigma_is_reported_dropped_and_converges_near_the_truth() {
+fn a_calibration_prior_far_outside_its_sigma_is_reported_restarted_and_converges() {
     let data = random_with_faults(FaultConfig {
         initial_calibration_offset_sigma: 10.0,
         ..FaultConfig::default()
     });
     let (f, report) = final_errors(&data, &gated());
+    let t0 = data.imu[0].t;
     let first = report.inconsistencies.first().expect("reported");
-    assert!(first.t - data.imu[0].t < 5.0, "{first:?}");
+    assert!(first.t - t0 < 5.0, "{first:?}");
     assert_eq!(report.prior_dropped, Some(first.t));
+    let restarts = &report.calibration_restarts;
+    assert_eq!(restarts.first(), Some(&first.t));
+    assert!(
+        restarts.len() > 1 && restarts.last().is_some_and(|t| t - t0 < 20.0),
+        "{restarts:?}"
+    );
     let (rotation, translation, time) = CLEAN_BOUNDS;
-    f.within((3.0 * rotation, 3.0 * translation, 3.0 * time))
-        .unwrap();
+    f.within((rotation, 2.0 * translation, time)).unwrap();
 }
 
 /// The numbers quoted above and in docs/RELIABILITY.md ("Sensor faults"): the final calibration
@@ -187,14 +224,7 @@ fn a_calibration_prior_far_outside_its_sigma_is_reported_dropped_and_converges_n
 #[test]
 #[ignore]
 fn print_the_final_errors_of_each_handling() {
-    let outliers = random_with_faults(FaultConfig {
-        outlier_bursts: vec![OutlierBurst {
-            start: 10.0,
-            length: 10.0,
-            fraction: 0.1,
-        }],
-        ..FaultConfig::default()
-    });
+    let outliers = outlier_burst();
     let gap = random_with_faults(FaultConfig {
         imu_dropouts: vec![interval(15.0, 0.9)],
         ..FaultConfig::default()
@@ -229,18 +259,23 @@ fn print_the_final_errors_of_each_handling() {
         ),
         ("prior 10 sigma off, gate", &prior, gated()),
         (
+            "prior 10 sigma off, gate, initial prior removed only",
+            &prior,
+            removed_only(),
+        ),
+        (
             "prior 10 sigma off, gate, prior kept",
             &prior,
             SmootherConfig {
                 drop_prior_on_inconsistency: false,
-                ..gated()
+                ..removed_only()
             },
         ),
     ];
     for (name, data, config) in cases {
         let (f, report) = final_errors(data, &config);
         println!(
-            "{name}: rotation {:.3} deg, translation {:.4} m, time offset {:.2e} s; gate {}/{}, {} reports, first {:?}, prior dropped at {:?}",
+            "{name}: rotation {:.3} deg, translation {:.4} m, time offset {:.2e} s; gate {}/{}, {} reports, first {:?}, prior dropped at {:?}, restarts at {:?}",
             f.rotation_deg,
             f.translation_norm_m,
             f.time_offset_s,
@@ -251,13 +286,18 @@ fn print_the_final_errors_of_each_handling() {
                 .inconsistencies
                 .first()
                 .map(|d| (d.t - data.imu[0].t, d.rejected)),
-            report.prior_dropped.map(|t| t - data.imu[0].t)
+            report.prior_dropped.map(|t| t - data.imu[0].t),
+            report
+                .calibration_restarts
+                .iter()
+                .map(|t| t - data.imu[0].t)
+                .collect::<Vec<_>>()
         );
     }
 }
 
-/// The figures of docs/RELIABILITY.md on the removal of the prior 10 sigma off, with the gate,
-/// removed (the default) and kept: the calibration's error and the smallest eigenvalue of each
+/// The figures of docs/RELIABILITY.md on the prior 10 sigma off, with the gate, restarted (the
+/// default), removed only and kept: the calibration's error and the smallest eigenvalue of each
 /// calibration block's marginal information (window and prior) at the first report, over the
 /// second after it and then every 2 s. About 10 s:
 /// `cargo test -p vicalib-smoother --release --test faults print_the_convergence -- --ignored --nocapture`.
@@ -271,9 +311,14 @@ fn print_the_convergence_after_a_wrong_prior_is_reported() {
     let truth = data.sensor.calibration_truth.unwrap();
     let kept = SmootherConfig {
         drop_prior_on_inconsistency: false,
-        ..gated()
+        ..removed_only()
     };
-    for (name, config) in [("removed", gated()), ("kept", kept)] {
+    let cases = [
+        ("restarted", gated()),
+        ("removed", removed_only()),
+        ("kept", kept),
+    ];
+    for (name, config) in cases {
         let mut smoother = Smoother::new(&data, &config).unwrap();
         let t0 = data.imu[0].t;
         let (mut next, mut reports) = (0.0, 0);

@@ -13,14 +13,15 @@
 //!   `reinitialize_on_inconsistency` on (the default) and off;
 //! - `saturated`: the IMU clipped from 1 s on at the 99.8th percentile of that seed's clean
 //!   readings (per sensor, over all components), the MSCKF given that range;
-//! - the smoother on `prior` with the feature gate of its test (`feature_gate = 2.33`; it has no
-//!   re-initialization and converges by relinearizing);
+//! - the smoother on `prior` with the feature gate of its test (`feature_gate = 2.33`; it restarts
+//!   its calibration at the report and while it converges, `restart_calibration_on_inconsistency`);
 //! - both estimators without a fault, for the seed's own clean errors.
 //!
 //! It prints a Markdown table, a row per seed and a column per case: the final calibration
 //! errors, rotation (deg) / translation (mm) ± the estimator's own final `p_CI` sigma / |t_d|
 //! (ms), in bold where at or beyond the clean bounds (0.1 deg, 5 mm, 0.5 ms), and the
-//! inconsistency reports and re-initializations (accepted by the guard / attempted); then every
+//! inconsistency reports and re-initializations (accepted by the guard / attempted) or the
+//! smoother's calibration restarts; then every
 //! re-initialization of the MSCKF, with the calibration's error before it, the candidate's error
 //! and whether the guard accepted it, or why it failed; then, per seed, how the rate initializer alone does over the 6 s
 //! windows of the clean data ([`initializer_windows`]); then the count of seeds within the clean
@@ -64,6 +65,9 @@ struct Outcome {
     reinitializations: Option<(usize, usize)>,
     /// One line per re-initialization attempt (MSCKF).
     details: Vec<String>,
+    /// The smoother's calibration restarts (`restart_calibration_on_inconsistency`); `None` for
+    /// the MSCKF.
+    restarts: Option<usize>,
 }
 
 /// `duration` seconds of the default simulation from `seed` with `faults`.
@@ -179,6 +183,7 @@ fn msckf(case: &'static str, data: &Dataset, config: &MsckfConfig) -> Outcome {
             attempts.len(),
         )),
         details,
+        restarts: None,
     }
 }
 
@@ -188,13 +193,14 @@ fn smoother(case: &'static str, data: &Dataset) -> Outcome {
         feature_gate: Some(SMOOTHER_GATE),
         ..SmootherConfig::default()
     };
-    let (error, p_sigma, reports) = match run_smoother_detailed(data, &config) {
+    let (error, p_sigma, reports, restarts) = match run_smoother_detailed(data, &config) {
         Ok(run) => (
             final_errors(data, &run.history),
             p_ci_sigma(&run.history),
             run.faults.inconsistencies.len(),
+            run.faults.calibration_restarts.len(),
         ),
-        Err(e) => (Err(e.to_string()), None, 0),
+        Err(e) => (Err(e.to_string()), None, 0, 0),
     };
     Outcome {
         case,
@@ -203,6 +209,7 @@ fn smoother(case: &'static str, data: &Dataset) -> Outcome {
         reports,
         reinitializations: None,
         details: Vec::new(),
+        restarts: Some(restarts),
     }
 }
 
@@ -354,6 +361,9 @@ fn cell(o: &Outcome) -> String {
     }
     if let Some((ok, attempts)) = o.reinitializations.filter(|r| r.1 > 0) {
         notes.push(format!("re-init {ok}/{attempts}"));
+    }
+    if let Some(n) = o.restarts.filter(|n| *n > 0) {
+        notes.push(format!("{n} restarts"));
     }
     if notes.is_empty() {
         errors
