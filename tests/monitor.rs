@@ -95,3 +95,38 @@ fn run_records_the_information_detector_when_it_is_on() {
         assert!(row[6].parse::<f64>().unwrap() >= 0.0, "{row:?}");
     }
 }
+
+/// `experiment monitor --first-seed S` scores seeds `S ..` (the held-out check of
+/// docs/MONITOR.md); the option is refused for the other experiments.
+#[test]
+fn experiment_monitor_starts_at_the_given_seed() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let args = [
+        "experiment",
+        "monitor",
+        "--runs",
+        "1",
+        "--only",
+        "detection",
+    ];
+    let run = vicalib(&[&args[..], &["--first-seed", "2000", "--out", path(&out)]].concat());
+    assert_success(&run);
+    let json = std::fs::read_to_string(out.join("monitor.json")).unwrap();
+    assert!(json.contains("\"seed\": 2000"), "{json}");
+    assert!(!json.contains("\"seed\": 1000"), "{json}");
+    let other = vicalib(&[
+        "experiment",
+        "compare",
+        "--first-seed",
+        "2000",
+        "--out",
+        path(&out),
+    ]);
+    assert!(!other.status.success());
+    let err = String::from_utf8_lossy(&other.stderr);
+    assert!(
+        err.contains("--first-seed apply to the monitor experiment only"),
+        "{err}"
+    );
+}

@@ -56,6 +56,8 @@ pub struct SegmentRecord {
     pub estimator: String,
     /// One of [`PROTECTIONS`].
     pub protection: String,
+    /// The segment's index in its chain's plan (`ChainedTrajectory::plan`, from 0).
+    pub segment: usize,
     /// The segment's class.
     pub class: String,
     pub start_t: f64,
@@ -150,10 +152,10 @@ pub struct RunView<'a> {
     pub window_s: f64,
 }
 
-/// The record of one segment `[start_t, end_t]` of one run.
+/// The record of one segment `[start_t, end_t]` of one run, the `segment`-th of its chain's plan.
 pub fn segment_record(
     (seed, estimator, protection): (u64, &str, &str),
-    (class, start_t, end_t): (Motion, f64, f64),
+    (segment, class, start_t, end_t): (usize, Motion, f64, f64),
     run: &RunView<'_>,
 ) -> Option<SegmentRecord> {
     let at = |t: f64| run.errors.iter().find(|e| e.t >= t);
@@ -187,6 +189,7 @@ pub fn segment_record(
         seed,
         estimator: estimator.to_string(),
         protection: protection.to_string(),
+        segment,
         class: class.name().to_string(),
         start_t,
         end_t,
@@ -263,8 +266,9 @@ pub fn run_protection(
         .segments()
         .into_iter()
         .zip(chain.plan())
-        .filter(|((m, _, _), _)| is_degenerate(*m))
-        .filter_map(|(s, planned)| {
+        .enumerate()
+        .filter(|(_, ((m, _, _), _))| is_degenerate(*m))
+        .filter_map(|(k, (s, planned))| {
             let axis = Vec3::from(planned.parameters.axis).normalize();
             let held = held_directions(s.0, axis, global_pose, &truth.r_ci);
             let view = RunView {
@@ -274,7 +278,7 @@ pub fn run_protection(
                 held: &held,
                 window_s: scenario.monitor.window_s,
             };
-            segment_record((seed, estimator, protection), s, &view)
+            segment_record((seed, estimator, protection), (k, s.0, s.1, s.2), &view)
         })
         .collect();
     Ok(ProtectionRun { errors, segments })
@@ -326,22 +330,15 @@ fn mean_max(values: &[f64]) -> String {
     format!("{mean:.2} [{max:.2}]")
 }
 
-/// The records per (estimator, degenerate segment in chain order, class): the `k`-th degenerate
+/// The records per (estimator, segment index in the chain's plan, class): the `k`-th planned
 /// segment of every run (each seed has its own chain, its segments at their own times, in the
-/// same order).
+/// same order), keyed on the plan's index so that a segment without a record (no estimate inside
+/// it) leaves the later ones in their rows.
 fn by_segment(records: &[SegmentRecord]) -> BTreeMap<(String, usize, String), Vec<&SegmentRecord>> {
-    let mut runs: BTreeMap<(u64, &str, &str), Vec<&SegmentRecord>> = BTreeMap::new();
-    for r in records {
-        let run = (r.seed, r.estimator.as_str(), r.protection.as_str());
-        runs.entry(run).or_default().push(r);
-    }
     let mut groups: BTreeMap<(String, usize, String), Vec<&SegmentRecord>> = BTreeMap::new();
-    for rs in runs.values_mut() {
-        rs.sort_by(|a, b| a.start_t.total_cmp(&b.start_t));
-        for (k, r) in rs.iter().enumerate() {
-            let key = (r.estimator.clone(), k, r.class.clone());
-            groups.entry(key).or_default().push(*r);
-        }
+    for r in records {
+        let key = (r.estimator.clone(), r.segment, r.class.clone());
+        groups.entry(key).or_default().push(r);
     }
     groups
 }
@@ -627,6 +624,7 @@ mod tests {
             seed: 1,
             estimator: "msckf".into(),
             protection: protection.into(),
+            segment: 1,
             class: "one-axis-rotation".into(),
             start_t: 20.5,
             end_t: 30.5,
@@ -681,27 +679,34 @@ mod tests {
 
     #[test]
     fn segments_are_grouped_by_their_place_in_each_seeds_chain_not_by_time() {
-        let at = |seed: u64, start_t: f64, class: &str| SegmentRecord {
+        let at = |seed: u64, segment: usize, start_t: f64, class: &str| SegmentRecord {
             seed,
+            segment,
             start_t,
             class: class.into(),
             ..record("off", [1.0; 3], [1.0; 3])
         };
-        // Seed 2's chain starts its segments later; the second segment is a circle in both.
+        // Seed 2's chain starts its segments later; seed 1 has no record of its circle (segment
+        // 2), which must not move its straight line (segment 3) into the circle's place.
         let records = [
-            at(1, 20.5, "one-axis-rotation"),
-            at(1, 33.0, "circular-planar"),
-            at(2, 22.0, "one-axis-rotation"),
-            at(2, 35.5, "circular-planar"),
+            at(1, 1, 20.5, "one-axis-rotation"),
+            at(1, 3, 45.0, "straight-line"),
+            at(2, 1, 22.0, "one-axis-rotation"),
+            at(2, 2, 35.5, "circular-planar"),
+            at(2, 3, 48.0, "straight-line"),
         ];
         let groups = by_segment(&records);
-        let sizes: Vec<(usize, &str, usize)> = groups
+        let sizes: Vec<(usize, &str, Vec<u64>)> = groups
             .iter()
-            .map(|((_, k, class), rs)| (*k, class.as_str(), rs.len()))
+            .map(|((_, k, class), rs)| (*k, class.as_str(), rs.iter().map(|r| r.seed).collect()))
             .collect();
         assert_eq!(
             sizes,
-            [(0, "one-axis-rotation", 2), (1, "circular-planar", 2)]
+            [
+                (1, "one-axis-rotation", vec![1, 2]),
+                (2, "circular-planar", vec![2]),
+                (3, "straight-line", vec![1, 2])
+            ]
         );
     }
 
@@ -768,8 +773,9 @@ mod tests {
             held: &held,
             window_s: 0.5,
         };
-        let span = (Motion::OneAxisRotation, 1.0, 2.0);
+        let span = (1, Motion::OneAxisRotation, 1.0, 2.0);
         let r = segment_record((4, "msckf", "motion"), span, &view).unwrap();
+        assert_eq!((r.segment, r.class.as_str()), (1, "one-axis-rotation"));
         let deg = 0.01f64.to_degrees();
         assert!((r.start[0] - deg).abs() < 1e-12);
         assert!((r.start[1] - 2f64.sqrt()).abs() < 1e-12);

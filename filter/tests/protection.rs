@@ -125,12 +125,14 @@ fn run_rewind(data: &Dataset, rewind: bool) -> (Evaluation, Vec<InformationFlag>
     run_with(data, &config)
 }
 
+/// The rewind goes back to the class's change point: on this data, where the motion is the class
+/// from the start, the first state, which is also the first hold's window start.
 /// Measured (seed 0, 12 s, started near the truth, error along the axis 1.5 mm at the start and
 /// at the window's start): held from 1.56 s on; by then the error has moved by 1.58e-6 m. Without
 /// the rewind it ends 1.65e-6 m from the window's start, with it 1.05e-7 m (one rewind, of
 /// 1.54e-6 m, at the first hold; the rest is the held direction following `R_CI`).
 #[test]
-fn the_rewind_takes_the_axis_back_to_the_window_start_of_the_first_hold() {
+fn the_rewind_takes_the_axis_back_to_the_change_point_of_the_first_hold() {
     let window = MsckfConfig::default().monitor.motion.window_s;
     let [with, without] = check_rewind(
         dataset(Motion::OneAxisRotation, DURATION, 0),

@@ -139,12 +139,14 @@ fn run_rewind(data: &Dataset, rewind: bool) -> (Evaluation, Vec<InformationFlag>
     run_with(data, &config)
 }
 
+/// The rewind goes back to the class's change point: on this data, where the motion is the class
+/// from the start, the first state, which is also the first hold's window start.
 /// Measured (seed 0, 12 s, started near the truth, error along the axis 1.5 mm at the start and
 /// at the window's start): held from 1.56 s on. Without the rewind the error ends 6.5e-7 m from
 /// the window's start, with it 4.1e-8 m (one rewind, of 6.9e-7 m, at the first hold). On 5 s both
 /// end 3.3e-7 m lower than on 12 s (the last solves of a short run), which hides the difference.
 #[test]
-fn the_rewind_takes_the_axis_back_to_the_window_start_of_the_first_hold() {
+fn the_rewind_takes_the_axis_back_to_the_change_point_of_the_first_hold() {
     let window = SmootherConfig::default().monitor.motion.window_s;
     let [with, without] = check_rewind(
         data(Motion::OneAxisRotation, MOTION_DURATION),

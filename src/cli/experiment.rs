@@ -1,5 +1,5 @@
 //! `vicalib experiment NAME [--runs N] [--shard I/N] --out DIR` and `vicalib experiment merge DIR...`;
-//! `vicalib experiment monitor [--runs N] [--only detection|protection] --out DIR`.
+//! `vicalib experiment monitor [--runs N] [--first-seed S] [--only detection|protection] --out DIR`.
 
 use super::CliResult;
 use clap::Args;
@@ -30,6 +30,10 @@ pub struct ExperimentArgs {
     /// `monitor` only: run one part, `detection` or `protection` (both by default).
     #[arg(long)]
     pub only: Option<String>,
+    /// `monitor` only: the first seed (the scenario's `first_seed`, 1000, by default); seeds
+    /// `S .. S + runs - 1`, e.g. 2000 for the held-out check of docs/MONITOR.md.
+    #[arg(long)]
+    pub first_seed: Option<u64>,
 }
 
 pub fn run(args: ExperimentArgs) -> CliResult {
@@ -61,16 +65,19 @@ pub fn run(args: ExperimentArgs) -> CliResult {
             .as_deref()
             .map(str::parse::<MonitorPart>)
             .transpose()?;
-        let scenario = MonitorScenario::builtin();
+        let mut scenario = MonitorScenario::builtin();
+        if let Some(seed) = args.first_seed {
+            scenario.first_seed = seed;
+        }
         print!(
             "{}",
             run_monitor_experiment(&scenario, args.runs, only, &out)?
         );
         return Ok(());
     }
-    if args.only.is_some() {
+    if args.only.is_some() || args.first_seed.is_some() {
         return Err(format!(
-            "experiment {}: --only applies to the monitor experiment only",
+            "experiment {}: --only and --first-seed apply to the monitor experiment only",
             args.name
         ));
     }

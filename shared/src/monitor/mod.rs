@@ -2,6 +2,8 @@
 //! cannot support.
 //!
 //! - `motion.rs`: the motion classifier over a sliding window of IMU samples and estimated states;
+//! - `edges.rs`: the class must hold on every sub-window too (edge consistency), and the change
+//!   point where the motion started satisfying it;
 //! - `directions.rs`: the calibration directions each class cannot support (Table I, Lemmas 1-5 and
 //!   the measured analysis);
 //! - `events.rs`: stretches, events and `degeneracy.csv`;
@@ -17,6 +19,9 @@
 //! [`RunHistory`]: crate::estimate::RunHistory
 
 pub mod directions;
+pub mod edges;
+#[cfg(test)]
+mod edges_tests;
 pub mod events;
 pub mod history;
 pub mod information;

@@ -36,10 +36,16 @@
 //! | 2 | `sqrt(l_2(S_vG)) < T_v` | `one-axis-translation-two-axis-rotation` (normal of the rotation plane) |
 //! | 2, 3 | otherwise | `random` |
 //!
+//! A class is taken only when it also holds on every sub-window of the window ([`super::edges`]);
+//! otherwise the next row of the same rotation count is tried, and after `pure-translation` a
+//! `one-axis-rotation` about the top eigenvector of `S_w` (a window whose rotation sits in one
+//! part of it), before `random`.
+//!
 //! Eigen-decompositions are nalgebra's `symmetric_eigen`.
 
 use serde::{Deserialize, Serialize};
 
+use super::edges::{velocities, Fit};
 use crate::geometry::{exp_so3, log_so3, Mat3, Rot3, Vec3};
 use crate::imu::{ImuNoise, ImuSample, GRAVITY};
 use crate::state::ImuState;
@@ -155,7 +161,7 @@ fn eigen_descending(m: &Mat3) -> [(f64, Vec3); 3] {
 }
 
 /// `mean(x x^T)` and the covariance of `vectors` (at least one).
-fn moments(vectors: &[Vec3]) -> (Mat3, Mat3) {
+pub(super) fn moments(vectors: &[Vec3]) -> (Mat3, Mat3) {
     let n = vectors.len() as f64;
     let mean = vectors.iter().sum::<Vec3>() / n;
     let second = vectors
@@ -166,12 +172,12 @@ fn moments(vectors: &[Vec3]) -> (Mat3, Mat3) {
 }
 
 /// Square root of the largest eigenvalue (a standard deviation or RMS along the widest axis).
-fn spread(m: &Mat3) -> f64 {
+pub(super) fn spread(m: &Mat3) -> f64 {
     eigen_descending(m)[0].0.max(0.0).sqrt()
 }
 
 /// `a_G` over each interval between consecutive states, from the IMU samples inside it.
-fn global_accelerations(imu: &[ImuSample], states: &[StateSample]) -> Vec<Vec3> {
+pub(super) fn global_accelerations(imu: &[ImuSample], states: &[StateSample]) -> Vec<Vec3> {
     states
         .windows(2)
         .filter_map(|pair| {
@@ -194,25 +200,39 @@ fn global_accelerations(imu: &[ImuSample], states: &[StateSample]) -> Vec<Vec3> 
 
 /// Classifies one window: `imu` the IMU samples in it, `states` the states in it (at least two,
 /// ascending in time; the last one's biases correct the IMU). `None` with fewer than two states or
-/// no IMU sample.
+/// no IMU sample. The class is the first of the module table whose whole-window rule holds and
+/// which holds on every sub-window too ([`super::edges`]; a class failing there gives way to the
+/// next one up the lattice, the last resort `random`).
 pub fn classify_window(
     imu: &[ImuSample],
     states: &[StateSample],
     thresholds: &Thresholds,
 ) -> Option<Classification> {
+    classify_fit(imu, states, thresholds).map(|fit| Classification {
+        motion: fit.motion,
+        axis: fit.axis,
+    })
+}
+
+/// [`classify_window`] with the whole window's fit of the class ([`Fit`]).
+pub fn classify_fit(
+    imu: &[ImuSample],
+    states: &[StateSample],
+    thresholds: &Thresholds,
+) -> Option<Fit> {
     let last = states.last()?;
     if states.len() < 2 || imu.is_empty() {
         return None;
     }
-    let rates: Vec<Vec3> = imu.iter().map(|s| s.w - last.state.b_g).collect();
+    let b_g = last.state.b_g;
+    let rates: Vec<Vec3> = imu.iter().map(|s| s.w - b_g).collect();
     let (rate_second, rate_cov) = moments(&rates);
     let rate_axes = eigen_descending(&rate_second);
     let rotating = rate_axes
         .iter()
         .filter(|(l, _)| l.max(0.0).sqrt() > thresholds.rotation)
         .count();
-    let v_g: Vec<Vec3> = states.iter().map(|s| s.state.v_gi).collect();
-    let v_i: Vec<Vec3> = states.iter().map(|s| s.state.r_ig * s.state.v_gi).collect();
+    let (v_g, v_i) = velocities(states);
     let (v_g_second, v_g_cov) = moments(&v_g);
     let mean_rate = rates.iter().sum::<Vec3>();
     let signed = |axis: Vec3| {
@@ -222,35 +242,51 @@ pub fn classify_window(
             axis
         }
     };
-    let class = |motion, axis| Some(Classification { motion, axis });
+    let top_axis = Some(signed(rate_axes[0].1));
+    let fit = |motion, axis, travel| Fit::of((motion, axis, travel), imu, states, b_g);
+    let constant_rate = spread(&rate_cov) < thresholds.rate_variation;
+    let mut candidates = Vec::new();
     match rotating {
-        0 if spread(&v_g_second) < thresholds.velocity => class(Motion::Static, None),
-        0 if spread(&v_g_cov) < thresholds.velocity => {
-            let mean = v_i.iter().sum::<Vec3>();
-            class(Motion::StraightLine, Some(mean.normalize()))
+        0 => {
+            if spread(&v_g_second) < thresholds.velocity {
+                candidates.push(fit(Motion::Static, None, None));
+            }
+            if spread(&v_g_cov) < thresholds.velocity {
+                let mean = v_i.iter().sum::<Vec3>();
+                candidates.push(fit(Motion::StraightLine, Some(mean.normalize()), None));
+            }
+            candidates.push(fit(Motion::PureTranslation, None, None));
+            candidates.push(fit(Motion::OneAxisRotation, top_axis, None));
         }
-        0 => class(Motion::PureTranslation, None),
         1 => {
-            let axis = Some(signed(rate_axes[0].1));
-            let constant_rate = spread(&rate_cov) < thresholds.rate_variation;
             if constant_rate && spread(&moments(&v_i).1) < thresholds.velocity {
-                return class(Motion::CircularPlanar, axis);
+                candidates.push(fit(Motion::CircularPlanar, top_axis, None));
             }
             let a_g = global_accelerations(imu, states);
             if constant_rate
                 && !a_g.is_empty()
                 && spread(&moments(&a_g).1) < thresholds.acceleration
             {
-                return class(Motion::ConstantRateAccel, axis);
+                candidates.push(fit(Motion::ConstantRateAccel, top_axis, None));
             }
-            class(Motion::OneAxisRotation, axis)
+            candidates.push(fit(Motion::OneAxisRotation, top_axis, None));
         }
-        2 if eigen_descending(&v_g_second)[1].0.max(0.0).sqrt() < thresholds.velocity => class(
-            Motion::OneAxisTranslationTwoAxisRotation,
-            Some(rate_axes[2].1),
-        ),
-        _ => class(Motion::Random, None),
+        2 => {
+            let travel = eigen_descending(&v_g_second);
+            if travel[1].0.max(0.0).sqrt() < thresholds.velocity {
+                let (normal, d) = (Some(rate_axes[2].1), Some(travel[0].1));
+                candidates.push(fit(Motion::OneAxisTranslationTwoAxisRotation, normal, d));
+            }
+        }
+        _ => {}
     }
+    let on_every = |f: &Fit| f.holds_on_every_sub_window(imu, states, thresholds);
+    Some(
+        candidates
+            .into_iter()
+            .find(on_every)
+            .unwrap_or_else(|| fit(Motion::Random, None, None)),
+    )
 }
 
 /// One classification per state time once a whole window lies behind it: the stream of windows

@@ -5,22 +5,26 @@
 //!
 //! At a state at time `t` the window is the one of [`super::motion::classify_stream`]: the IMU
 //! samples in `(t - W, t]` and the states in `[t - W, t]`, and no classification while `t - W`
-//! precedes the first IMU sample. The estimator feeds IMU samples no later than its next state
-//! (its current time), so every sample at or before `newest IMU time - W` can go: memory is bounded
-//! by the window (`W x` IMU rate samples, `W x` state rate states).
+//! precedes the first IMU sample. When the class changes (or the first one is given), the monitor
+//! also locates where the motion started satisfying it, the change point `tau`
+//! ([`super::edges::change_point`]) over a history of [`HISTORY_WINDOWS`] windows. The estimator
+//! feeds IMU samples no later than its next state (its current time), so every sample at or
+//! before `newest IMU time - 2 W` can go: memory is bounded by the history (`2 W x` IMU rate
+//! samples, `2 W x` state rate states).
 //!
 //! The directions are rotated into {C} by the estimator's current `R_CI` at every state, and held
 //! while the class lasts: when the class changes, the next state's directions replace them (none
 //! for `random`), which releases the old ones. With `monitor.rewind` the hold also keeps the
-//! estimator's calibration over the last window and, when a class starts holding directions,
-//! gives the rewind along them ([`MotionHold::rewind`], [`super::rewind`]).
+//! estimator's calibration over the history and, when a class starts holding directions, gives
+//! the rewind along them back to the change point ([`MotionHold::rewind`], [`super::rewind`]).
 
 use std::collections::VecDeque;
 
 use super::directions::unsupported_directions;
+use super::edges::change_point;
 use super::information::held_basis;
 use super::information::{FlagSource, InformationFlag, InformationMonitorConfig, ReferenceSigmas};
-use super::motion::{classify_window, Classification, StateSample, Thresholds};
+use super::motion::{classify_fit, Classification, StateSample, Thresholds};
 use super::rewind::{rewind_correction, variance_release, CalibrationHistory, CalibrationSnapshot};
 use crate::dataset::SensorConfig;
 use crate::estimate::EstimatedBlocks;
@@ -29,16 +33,25 @@ use crate::imu::ImuSample;
 use crate::state::Calibration;
 use nalgebra::{DMatrix, DVector};
 
+/// The history the change point is searched over, in windows: the 2 W the brief of issue #8 set,
+/// twice the window because with the edge rule a class starts at least a window after the motion
+/// started satisfying it (the classifier's latency is below 2 W on the chained scenario,
+/// docs/MONITOR.md).
+pub const HISTORY_WINDOWS: f64 = 2.0;
+
 /// The classifier over a sliding window of what an estimator was fed (module docs).
 #[derive(Clone, Debug)]
 pub struct OnlineMotionMonitor {
     window_s: f64,
     thresholds: Thresholds,
+    /// The IMU samples and states of the last `HISTORY_WINDOWS` windows.
     imu: VecDeque<ImuSample>,
     states: VecDeque<StateSample>,
     /// Time of the first IMU sample ever fed: no window before `first + W`.
     first_imu: Option<f64>,
     current: Option<Classification>,
+    /// The change point of the current class (when it started, [`change_point`]).
+    since: Option<f64>,
 }
 
 impl OnlineMotionMonitor {
@@ -51,7 +64,13 @@ impl OnlineMotionMonitor {
             states: VecDeque::new(),
             first_imu: None,
             current: None,
+            since: None,
         }
+    }
+
+    /// The span of the history kept (s).
+    fn history_s(&self) -> f64 {
+        HISTORY_WINDOWS * self.window_s
     }
 
     /// Adds an IMU sample (times increasing; a sample not after the newest is ignored), no later
@@ -64,7 +83,7 @@ impl OnlineMotionMonitor {
         while self
             .imu
             .front()
-            .is_some_and(|s| s.t <= sample.t - self.window_s)
+            .is_some_and(|s| s.t <= sample.t - self.history_s())
         {
             self.imu.pop_front();
         }
@@ -82,24 +101,37 @@ impl OnlineMotionMonitor {
     }
 
     /// Adds the estimator's state (times increasing) and classifies the window ending at it;
-    /// returns the class (`None` before the first full window, or when [`classify_window`] has
-    /// too little data, in which case the previous class stands).
+    /// returns the class (`None` before the first full window, or when [`classify_fit`] has
+    /// too little data, in which case the previous class stands). When the class's motion differs
+    /// from the previous one, its change point is located over the history.
     pub fn push_state(&mut self, sample: StateSample) -> Option<Classification> {
         let t = sample.t;
         let lo = t - self.window_s;
-        while self.states.front().is_some_and(|s| s.t < lo) {
+        let oldest = t - self.history_s();
+        while self.states.front().is_some_and(|s| s.t < oldest) {
             self.states.pop_front();
         }
         self.states.push_back(sample);
-        while self.imu.front().is_some_and(|s| s.t <= lo) {
+        while self.imu.front().is_some_and(|s| s.t <= oldest) {
             self.imu.pop_front();
         }
         if self.first_imu.is_none_or(|first| lo < first) {
             return None;
         }
         let imu = self.imu.make_contiguous();
+        let states = self.states.make_contiguous();
         let end = imu.partition_point(|s| s.t <= t);
-        let class = classify_window(&imu[..end], self.states.make_contiguous(), &self.thresholds)?;
+        let from = imu.partition_point(|s| s.t <= lo);
+        let first_state = states.partition_point(|s| s.t < lo);
+        let imu = &imu[..end];
+        let fit = classify_fit(&imu[from..], &states[first_state..], &self.thresholds)?;
+        let class = Classification {
+            motion: fit.motion,
+            axis: fit.axis,
+        };
+        if self.current.map(|c| c.motion) != Some(class.motion) {
+            self.since = change_point(&fit, imu, states, &self.thresholds);
+        }
         self.current = Some(class);
         Some(class)
     }
@@ -107,6 +139,13 @@ impl OnlineMotionMonitor {
     /// The latest classification.
     pub fn current(&self) -> Option<Classification> {
         self.current
+    }
+
+    /// The change point of the latest classification's class: the earliest state time of the
+    /// history from which every sub-window holds the class as fitted on the window where it
+    /// started ([`change_point`]; `None` before a class or when none holds).
+    pub fn change_point(&self) -> Option<f64> {
+        self.current.and(self.since)
     }
 
     /// `(IMU samples, states)` held.
@@ -126,14 +165,14 @@ pub struct MotionHold {
     current: Vec<InformationFlag>,
     /// Whether the latest state changed the class (or gave the first one).
     changed: bool,
-    /// The calibration over the last window, when `monitor.rewind` is on.
+    /// The calibration over the classifier's history, when `monitor.rewind` is on.
     history: Option<CalibrationHistory>,
 }
 
-/// A rewind over the classifier's latency ([`MotionHold::rewind`]).
+/// A rewind to the change point ([`MotionHold::rewind`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Rewind {
-    /// `U U^T (c(t - W) [-] c(t))` (7, calibration error coordinates), to inject into the estimate.
+    /// `U U^T (c(tau) [-] c(t))` (7, calibration error coordinates), to inject into the estimate.
     pub delta: DVector<f64>,
     /// The variance to give back to `P_cc` (7 x 7 PSD), when the estimator keeps one.
     pub release: Option<DMatrix<f64>>,
@@ -199,7 +238,7 @@ impl MotionHold {
         Some(Self {
             history: config
                 .rewind
-                .then(|| CalibrationHistory::new(config.motion.window_s)),
+                .then(|| CalibrationHistory::new(HISTORY_WINDOWS * config.motion.window_s)),
             ..hold
         })
     }
@@ -244,9 +283,10 @@ impl MotionHold {
 
     /// After [`MotionHold::push_state`] at the state's time `t`: records the estimator's
     /// `calibration` there (with its `P_cc` when it keeps one) and, when that state's class just
-    /// started holding directions and a snapshot lies at or before the window's start `t - W`,
-    /// returns the rewind along them ([`super::rewind`]; the snapshot recorded is then the rewound
-    /// estimate). `None` without `monitor.rewind` or without a rewind to make.
+    /// started holding directions and the classifier located its change point `tau`, returns the
+    /// rewind along them to the snapshot at or before `tau` ([`super::rewind`]; the snapshot
+    /// recorded is then the rewound estimate). `None` without `monitor.rewind` or without a rewind
+    /// to make.
     pub fn rewind(
         &mut self,
         t: f64,
@@ -255,9 +295,11 @@ impl MotionHold {
     ) -> Option<Rewind> {
         let history = self.history.as_mut()?;
         let class = self.monitor.current().map(|c| c.motion);
-        let start = history
-            .window_start(t)
-            .filter(|_| self.changed && !self.current.is_empty());
+        let start = self
+            .monitor
+            .change_point()
+            .filter(|_| self.changed && !self.current.is_empty())
+            .and_then(|tau| history.at_or_before(tau));
         let rewind = start.zip(class).and_then(|(then, class)| {
             let u = held_basis(&self.current);
             let delta = rewind_correction(&u, calibration, &then.calibration);
@@ -383,9 +425,9 @@ mod tests {
             let (n_imu, n_states) = monitor.buffered();
             (most_imu, most_states) = (most_imu.max(n_imu), most_states.max(n_states));
         }
-        // 1.5 s at 400 Hz and 10 Hz, and the sample or state on the window's edge.
+        // The history of 2 x 1.5 s at 400 Hz and 10 Hz, and the sample or state on its edge.
         assert!(
-            most_imu <= 601 && most_states <= 16,
+            most_imu <= 1201 && most_states <= 31,
             "{most_imu} {most_states}"
         );
         out
@@ -494,7 +536,14 @@ mod tests {
         }
         assert_eq!(rewinds.len(), 1);
         let (t, calibration, p, r) = &rewinds[0];
-        let then = t - config.motion.window_s;
+        // The motion is the class from the start: the change point is the first state, here the
+        // window's start.
+        let then = hold.classifier().change_point().unwrap();
+        assert_eq!(then, states(&data)[0].t);
+        assert!(
+            (then - (t - config.motion.window_s)).abs() < 1e-9,
+            "{then} at {t}"
+        );
         let (then_calibration, then_p) = estimate(then);
         let back = calibration.perturbed(r.delta.as_slice());
         // y goes back to the window's start (1.5 mm), x stays (up to the classified axis's

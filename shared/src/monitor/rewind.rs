@@ -1,26 +1,28 @@
 //! Rewinding the calibration over the classifier's latency (issue #8, `monitor.rewind`).
 //!
-//! A classification at time `t` describes the whole window `(t - W, t]`. When a class starts
-//! holding directions `U` (orthonormal, calibration error coordinates `[theta_c, p_CI, t_d]`),
-//! what the window's motion did to the estimate along `U` came from a motion that cannot support
-//! it. The rewind undoes it: with `c(t - W)` the estimator's calibration at its latest state at or
-//! before the window's start (its first state when it started inside the window) and `c(t)` the
+//! A classification at time `t` describes the whole window `(t - W, t]`, and with the edge rule
+//! ([`super::edges`]) a class starts only once every sub-window of it holds the class, so the
+//! motion has satisfied it since its change point `tau <= t - W` ([`super::edges::change_point`]).
+//! When a class starts holding directions `U` (orthonormal, calibration error coordinates
+//! `[theta_c, p_CI, t_d]`), what the motion since `tau` did to the estimate along `U` came from a
+//! motion that cannot support it. The rewind undoes it: with `c(tau)` the estimator's calibration
+//! at its latest state at or before `tau` (its first state when it started later) and `c(t)` the
 //! current one, the correction is
 //!
 //! ```text
-//!     delta = U U^T (c(t - W) [-] c(t)),    c(t - W) [-] c(t) = [theta, p(t-W) - p(t), t_d(t-W) - t_d(t)],
-//!     theta = -Log(R_CI(t - W) R_CI(t)^T)   (MODEL.md: R = Exp(-theta) R_hat),
+//!     delta = U U^T (c(tau) [-] c(t)),    c(tau) [-] c(t) = [theta, p(tau) - p(t), t_d(tau) - t_d(t)],
+//!     theta = -Log(R_CI(tau) R_CI(t)^T)   (MODEL.md: R = Exp(-theta) R_hat),
 //! ```
 //!
 //! applied as the usual error-state injection (`Calibration::perturbed`), so that along the full
-//! block it gives back `c(t - W)` exactly and along one direction only that component changes.
+//! block it gives back `c(tau)` exactly and along one direction only that component changes.
 //!
-//! For the filter the updates of the window also took variance along `U` that the motion could not
-//! support; [`variance_release`] gives it back: `U (U^T (P_cc(t-W) - P_cc(t)) U)_+ U^T`, the PSD
-//! part (a direction along which the variance grew in the window is left alone; adding a PSD
-//! matrix keeps `P` PSD). The information the window's updates gave along `U` is forgotten with
-//! their correction; cross-covariances with the other states are kept (they are what the updates
-//! left and stay consistent with the mean's other components).
+//! For the filter the updates since `tau` also took variance along `U` that the motion could not
+//! support; [`variance_release`] gives it back: `U (U^T (P_cc(tau) - P_cc(t)) U)_+ U^T`, the PSD
+//! part (a direction along which the variance grew is left alone; adding a PSD matrix keeps `P`
+//! PSD). The information those updates gave along `U` is forgotten with their correction;
+//! cross-covariances with the other states are kept (they are what the updates left and stay
+//! consistent with the mean's other components).
 
 use std::collections::VecDeque;
 
@@ -30,8 +32,8 @@ use super::information::symmetric_eigen;
 use crate::geometry::rotation_error;
 use crate::state::Calibration;
 
-/// Two state times closer than this (s) are the same time (the window's start falls on a state up
-/// to the round-off of `t - W`).
+/// Two state times closer than this (s) are the same time (a change point or the history's start
+/// falls on a state up to round-off).
 const SAME_TIME: f64 = 1e-6;
 
 /// The estimator's calibration (and, for the filter, its marginal covariance `P_cc`) at one state.
@@ -43,37 +45,38 @@ pub struct CalibrationSnapshot {
     pub covariance: Option<DMatrix<f64>>,
 }
 
-/// The snapshots of the last window: every state in `(t - W, t]` and the latest one at or before
-/// `t - W` (the window's start), so memory is bounded by the window.
+/// The snapshots of the last `span_s`: every state in `(t - span_s, t]` and the latest one at or
+/// before `t - span_s`, so memory is bounded by the span (the classifier's history, where a change
+/// point can lie).
 #[derive(Clone, Debug)]
 pub struct CalibrationHistory {
-    window_s: f64,
+    span_s: f64,
     snapshots: VecDeque<CalibrationSnapshot>,
 }
 
 impl CalibrationHistory {
-    pub fn new(window_s: f64) -> Self {
+    pub fn new(span_s: f64) -> Self {
         Self {
-            window_s,
+            span_s,
             snapshots: VecDeque::new(),
         }
     }
 
-    /// Adds the snapshot of the newest state (times increasing) and drops those no window can start
-    /// at any more.
+    /// Adds the snapshot of the newest state (times increasing) and drops those no change point
+    /// can precede any more.
     pub fn push(&mut self, snapshot: CalibrationSnapshot) {
-        let start = snapshot.t - self.window_s + SAME_TIME;
+        let start = snapshot.t - self.span_s + SAME_TIME;
         while self.snapshots.get(1).is_some_and(|s| s.t <= start) {
             self.snapshots.pop_front();
         }
         self.snapshots.push_back(snapshot);
     }
 
-    /// The snapshot at the start of the window ending at `t`: the latest at or before `t - W`, or
-    /// the oldest when every snapshot is later (the estimator started inside the window: its
-    /// first estimate is the nearest to the window's start it has). `None` without snapshots.
-    pub fn window_start(&self, t: f64) -> Option<&CalibrationSnapshot> {
-        let start = t - self.window_s + SAME_TIME;
+    /// The snapshot at time `tau`: the latest at or before it, or the oldest when every snapshot
+    /// is later (the estimator started after `tau`: its first estimate is the nearest to `tau` it
+    /// has). `None` without snapshots.
+    pub fn at_or_before(&self, tau: f64) -> Option<&CalibrationSnapshot> {
+        let start = tau + SAME_TIME;
         let before = self.snapshots.iter().rev().find(|s| s.t <= start);
         before.or(self.snapshots.front())
     }
@@ -83,7 +86,7 @@ impl CalibrationHistory {
     }
 
     /// Forgets every snapshot: after the estimator restarts its calibration, the values before
-    /// the restart are no window start to go back to.
+    /// the restart are no change point to go back to.
     pub fn clear(&mut self) {
         self.snapshots.clear();
     }
@@ -179,7 +182,7 @@ mod tests {
     }
 
     #[test]
-    fn the_history_keeps_the_window_and_its_start() {
+    fn the_history_keeps_its_span_and_the_snapshot_at_or_before_a_time() {
         let mut history = CalibrationHistory::new(1.5);
         let snapshot = |k: usize| CalibrationSnapshot {
             t: 0.1 * k as f64,
@@ -191,18 +194,20 @@ mod tests {
         }
         // States at 2.5 (the window's start, up to round-off) through 4.0.
         assert_eq!(history.len(), 16);
-        let start = history.window_start(0.1 * 40.0).unwrap();
+        let start = history.at_or_before(0.1 * 40.0 - 1.5).unwrap();
         assert_eq!(start, &snapshot(25));
-        assert!(CalibrationHistory::new(1.5).window_start(3.0).is_none());
-        // Started inside the window (first state at 1.0 for the window (0.1, 1.6]): the oldest.
+        // Between two states: the earlier one.
+        assert_eq!(history.at_or_before(3.05), Some(&snapshot(30)));
+        assert!(CalibrationHistory::new(1.5).at_or_before(3.0).is_none());
+        // Started after tau (first state at 1.0, tau 0.1): the oldest.
         let mut short = CalibrationHistory::new(1.5);
         short.push(snapshot(10));
         short.push(snapshot(11));
-        assert_eq!(short.window_start(1.6), Some(&snapshot(10)));
-        // After a calibration restart: only snapshots pushed since then are window starts.
+        assert_eq!(short.at_or_before(0.1), Some(&snapshot(10)));
+        // After a calibration restart: only snapshots pushed since then are rewound to.
         history.clear();
-        assert!(history.window_start(4.0).is_none());
+        assert!(history.at_or_before(2.5).is_none());
         history.push(snapshot(41));
-        assert_eq!(history.window_start(4.1), Some(&snapshot(41)));
+        assert_eq!(history.at_or_before(2.6), Some(&snapshot(41)));
     }
 }

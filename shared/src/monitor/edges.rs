@@ -1,0 +1,222 @@
+//! Edge consistency and the change point (issue #8): a class holds on a window only when its
+//! defining statistics hold on every sub-window too, judged against the whole window's fit with the
+//! same thresholds; and, when a class starts, how far back the motion has satisfied it.
+//!
+//! Whole-window statistics dilute a short deviation: a window whose oldest part still holds the
+//! tail of the previous motion (or whose newest part holds the start of the next) passes the
+//! thresholds of [`super::motion`] although the motion over it is not the class. A sub-window is
+//! [`SUB_WINDOW_INTERVALS`] consecutive state intervals (states `j .. j + 2`, the IMU samples in
+//! `(t_j, t_{j+2}]`; the first one also those before its first state), sliding by one state. With `w = w_m - b_g` (the window's gyro bias), `P_k =
+//! I - k k^T`, and `fit` the whole window's values (mean rate, mean `v_I`, `v_GI`, `a_G`; axis `k`,
+//! plane normal `n`, travel direction `d`), a sub-window holds the class when
+//!
+//! | class | on every sub-window |
+//! |---|---|
+//! | `static` | no rotation; `sqrt(l_max(mean(v_GI v_GI^T))) < T_v` |
+//! | `straight-line` | no rotation; `|mean v_GI - fit| < T_v` |
+//! | `pure-translation` | no rotation: `sqrt(l_max(mean(w w^T))) < T_rot` |
+//! | `one-axis-rotation` (`k`) | `sqrt(l_max(P_k mean(w w^T) P_k)) < T_rot` (no rate off the axis) |
+//! | `circular-planar` (`k`) | as `one-axis-rotation`; `|mean w - fit| < T_dw`; `|mean v_I - fit| < T_v` |
+//! | `constant-rate-accel` (`k`) | as `one-axis-rotation`; `|mean w - fit| < T_dw`; `|mean a_G - fit| < T_a` |
+//! | `one-axis-translation-two-axis-rotation` (`n`) | `sqrt(n^T mean(w w^T) n) < T_rot`; `sqrt(l_max(P_d mean(v_GI v_GI^T) P_d)) < T_v` |
+//! | `random` | (always) |
+//!
+//! The thresholds are those of the whole window, unchanged: `T_rot` and `T_dw` have a per-sample
+//! noise term, `T_a` a per-state-interval one, and `T_v` the velocity random walk over the whole
+//! window, so each is conservative for the mean over a shorter span. A sub-window without an IMU
+//! sample holds every class (nothing contradicts it).
+//!
+//! A window that fails is the next class up the lattice (window_truth.rs) whose whole-window rule
+//! and sub-window rule both hold ([`super::motion::classify_window`]): `static` -> `straight-line`
+//! -> `pure-translation` -> `one-axis-rotation` about the top rate eigenvector (a still or
+//! translating part joined to a rotation about `k` is a rotation about `k`) -> `random`;
+//! `circular-planar` / `constant-rate-accel` -> `one-axis-rotation` -> `random`;
+//! `one-axis-translation-two-axis-rotation` -> `random`.
+//!
+//! **Change point.** When a class starts at `t`, [`change_point`] gives the earliest state time
+//! `tau` of a bounded history such that every sub-window in `[tau, t]` holds the class fitted on
+//! the current window (the same test). With the edge rule, every sub-window of the current window
+//! holds it, so `tau <= t - W` whenever the history reaches further back than the window.
+
+use super::motion::{global_accelerations, moments, spread, StateSample, Thresholds};
+use crate::geometry::{Mat3, Vec3};
+use crate::imu::ImuSample;
+use crate::trajectory::Motion;
+
+/// State intervals per sub-window: 2, the shortest span that holds two state intervals at the
+/// camera rate (0.2 s at 10 Hz; fixed before any evaluation). One interval is the resolution of
+/// the estimator's states (`a_G` has one value per interval); two give every velocity statistic
+/// three states and every `a_G` statistic two intervals, so no sub-window rests on one estimate,
+/// while the span stays short against the 0.5 s transitions of the chained scenario.
+pub const SUB_WINDOW_INTERVALS: usize = 2;
+
+/// A class and the whole window's values its sub-windows are judged against (module docs).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Fit {
+    pub motion: Motion,
+    /// The class's axis ([`super::motion::Classification::axis`]).
+    pub axis: Option<Vec3>,
+    /// The direction of travel of `one-axis-translation-two-axis-rotation` (top eigenvector of
+    /// `mean(v_GI v_GI^T)`).
+    pub travel: Option<Vec3>,
+    /// The gyro bias correcting the IMU (the window's newest estimate).
+    pub b_g: Vec3,
+    pub mean_rate: Vec3,
+    pub mean_v_i: Vec3,
+    pub mean_v_g: Vec3,
+    /// Mean of `a_G` over the state intervals (`None` without an interval holding IMU samples).
+    pub mean_a_g: Option<Vec3>,
+}
+
+/// The statistics of one span (a sub-window).
+struct Span {
+    rate_second: Mat3,
+    mean_rate: Vec3,
+    v_g_second: Mat3,
+    mean_v_g: Vec3,
+    mean_v_i: Vec3,
+    mean_a_g: Option<Vec3>,
+}
+
+fn mean(vectors: &[Vec3]) -> Option<Vec3> {
+    (!vectors.is_empty()).then(|| vectors.iter().sum::<Vec3>() / vectors.len() as f64)
+}
+
+/// `v_GI` and `v_I = R_IG v_GI` of the states.
+pub(super) fn velocities(states: &[StateSample]) -> (Vec<Vec3>, Vec<Vec3>) {
+    states
+        .iter()
+        .map(|s| (s.state.v_gi, s.state.r_ig * s.state.v_gi))
+        .unzip()
+}
+
+impl Fit {
+    /// The fit of `motion` (with `axis`, `travel`) to the window `imu`, `states` (at least one
+    /// state), the IMU corrected by `b_g`.
+    pub fn of(
+        (motion, axis, travel): (Motion, Option<Vec3>, Option<Vec3>),
+        imu: &[ImuSample],
+        states: &[StateSample],
+        b_g: Vec3,
+    ) -> Self {
+        let rates: Vec<Vec3> = imu.iter().map(|s| s.w - b_g).collect();
+        let (v_g, v_i) = velocities(states);
+        Self {
+            motion,
+            axis,
+            travel,
+            b_g,
+            mean_rate: mean(&rates).unwrap_or_else(Vec3::zeros),
+            mean_v_i: mean(&v_i).unwrap_or_else(Vec3::zeros),
+            mean_v_g: mean(&v_g).unwrap_or_else(Vec3::zeros),
+            mean_a_g: mean(&global_accelerations(imu, states)),
+        }
+    }
+
+    fn span(&self, imu: &[ImuSample], states: &[StateSample]) -> Option<Span> {
+        let rates: Vec<Vec3> = imu.iter().map(|s| s.w - self.b_g).collect();
+        let (v_g, v_i) = velocities(states);
+        Some(Span {
+            rate_second: moments(&rates).0,
+            mean_rate: mean(&rates)?,
+            v_g_second: moments(&v_g).0,
+            mean_v_g: mean(&v_g)?,
+            mean_v_i: mean(&v_i)?,
+            mean_a_g: mean(&global_accelerations(imu, states)),
+        })
+    }
+
+    /// Whether the span of `imu` and `states` holds the class (module table).
+    fn holds_on(&self, imu: &[ImuSample], states: &[StateSample], th: &Thresholds) -> bool {
+        let Some(s) = self.span(imu, states) else {
+            return true;
+        };
+        let off_axis = |k: Vec3| {
+            let p = Mat3::identity() - k * k.transpose();
+            spread(&(p * s.rate_second * p))
+        };
+        let still = || spread(&s.rate_second) < th.rotation;
+        let about_axis = || self.axis.is_none_or(|k| off_axis(k) < th.rotation);
+        let constant_rate = || (s.mean_rate - self.mean_rate).norm() < th.rate_variation;
+        match self.motion {
+            Motion::Random => true,
+            Motion::Static => still() && spread(&s.v_g_second) < th.velocity,
+            Motion::StraightLine => still() && (s.mean_v_g - self.mean_v_g).norm() < th.velocity,
+            Motion::PureTranslation => still(),
+            Motion::OneAxisRotation => about_axis(),
+            Motion::CircularPlanar => {
+                about_axis() && constant_rate() && (s.mean_v_i - self.mean_v_i).norm() < th.velocity
+            }
+            Motion::ConstantRateAccel => {
+                let a_g = match (s.mean_a_g, self.mean_a_g) {
+                    (Some(a), Some(fit)) => (a - fit).norm() < th.acceleration,
+                    _ => true,
+                };
+                about_axis() && constant_rate() && a_g
+            }
+            Motion::OneAxisTranslationTwoAxisRotation => {
+                let normal = self
+                    .axis
+                    .is_none_or(|n| n.dot(&(s.rate_second * n)).max(0.0).sqrt() < th.rotation);
+                let line = self.travel.is_none_or(|d| {
+                    let p = Mat3::identity() - d * d.transpose();
+                    spread(&(p * s.v_g_second * p)) < th.velocity
+                });
+                normal && line
+            }
+        }
+    }
+
+    /// Whether the sub-window of `states[j ..= j + SUB_WINDOW_INTERVALS]` holds the class.
+    fn holds_on_sub_window(
+        &self,
+        imu: &[ImuSample],
+        states: &[StateSample],
+        j: usize,
+        th: &Thresholds,
+    ) -> bool {
+        let sub = &states[j..=j + SUB_WINDOW_INTERVALS];
+        let (lo, hi) = (sub[0].t, sub[SUB_WINDOW_INTERVALS].t);
+        // The first sub-window also takes the samples before the first state, so that the
+        // sub-windows cover every sample of the window (its first state may lie after `t - W`).
+        let from = if j == 0 {
+            0
+        } else {
+            imu.partition_point(|s| s.t <= lo)
+        };
+        let to = imu.partition_point(|s| s.t <= hi);
+        self.holds_on(&imu[from..to.max(from)], sub, th)
+    }
+
+    /// Whether every sub-window of `imu`, `states` (ascending) holds the class; true with too few
+    /// states for one sub-window.
+    pub fn holds_on_every_sub_window(
+        &self,
+        imu: &[ImuSample],
+        states: &[StateSample],
+        th: &Thresholds,
+    ) -> bool {
+        let n = (states.len() + 1).saturating_sub(SUB_WINDOW_INTERVALS + 1);
+        (0..n).all(|j| self.holds_on_sub_window(imu, states, j, th))
+    }
+}
+
+/// The change point of `fit` over the history `imu`, `states` (ascending, ending at the current
+/// state): the earliest state time `tau` such that every sub-window from `tau` to the last state
+/// holds the class (module docs); the first state's time when all do, or with too few states for
+/// one sub-window. `None` when the newest sub-window fails or without states.
+pub fn change_point(
+    fit: &Fit,
+    imu: &[ImuSample],
+    states: &[StateSample],
+    th: &Thresholds,
+) -> Option<f64> {
+    let Some(last) = states.len().checked_sub(SUB_WINDOW_INTERVALS + 1) else {
+        return states.first().map(|s| s.t);
+    };
+    let earliest = (0..=last)
+        .rev()
+        .take_while(|&j| fit.holds_on_sub_window(imu, states, j, th))
+        .last()?;
+    Some(states[earliest].t)
+}
