@@ -20,8 +20,8 @@
 //!   (ground truth or a static spell), which the data need not have; the estimates before it stand.
 //!   A frame whose IMU time falls inside a gap is dropped (counted): its clone would rest on
 //!   interpolated readings only, and its `t_d` Jacobian on an interpolated rate.
-//! - A frame whose IMU time `stamp - t_d_hat` the state has already passed is dropped (counted in
-//!   [`FilterStats::frames_behind_state`]): the state cannot go back, and a clone made at the
+//! - A frame whose IMU time `stamp - t_d_hat` the state has already passed by more than half an
+//!   IMU period is dropped (counted in [`FilterStats::frames_behind_state`]): the state cannot go back, and a clone made at the
 //!   current time instead would put the frame's pose where it was not. This follows a
 //!   re-initialization that raises `t_d` by more than the time since the last frame: the frames
 //!   stamped within that rise are lost, and the filter goes on with the next one.
@@ -428,11 +428,14 @@ impl Msckf {
         }
         // The state cannot go back: a frame whose IMU time it has passed is dropped, not cloned
         // at a time that is not its own. That happens after `t_d` grew (a re-initialization that
-        // raises it by more than the time since the last event; a global pose update's correction).
-        if t < state.t {
+        // raises it by more than the time since the last event). Less than half an IMU period
+        // behind (a global pose update's `t_d` correction, round-off) is below the IMU's time
+        // resolution: the frame is cloned at the state's time.
+        if state.t - t > 0.5 * self.imu_period {
             self.stats.frames_behind_state += 1;
             return Ok(());
         }
+        let t = t.max(state.t);
         let after = self
             .imu
             .partition_point(|s| s.t <= t)

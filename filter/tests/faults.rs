@@ -269,8 +269,9 @@ fn prior_with_t_d_low(duration: f64) -> Dataset {
 /// A re-initialization that raises `t_d` by more than a frame period (the prior's `t_d` 0.2 s
 /// low): the frames whose IMU time `stamp - t_d` the state has then passed are dropped and
 /// counted, never cloned at another time. Every frame processed is at its own IMU time, the
-/// stamp minus the `t_d` the filter held when it came (the estimate before it), the state stays
-/// healthy (checked after every frame), and the filter runs to the end.
+/// stamp minus the `t_d` the filter held when it came (the estimate before it), or at most half
+/// an IMU period after it (the IMU's time resolution), the state stays healthy (checked after
+/// every frame), and the filter runs to the end.
 #[test]
 fn frames_the_state_has_passed_after_t_d_grows_are_dropped() {
     let data = prior_with_t_d_low(20.0);
@@ -283,10 +284,12 @@ fn frames_the_state_has_passed_after_t_d_grows_are_dropped() {
     });
     assert!(raised, "{:?}", filter.reinitializations());
     let samples = filter.take_estimates();
+    let half_imu_period = 0.5 / data.sensor.imu.rate_hz;
     for pair in samples.windows(2) {
         let expected = pair[1].stamp - pair[0].calibration.t_d;
+        let late = pair[1].t - expected;
         assert!(
-            (pair[1].t - expected).abs() < 1e-9 && pair[1].t > pair[0].t,
+            (-1e-9..=half_imu_period).contains(&late) && pair[1].t > pair[0].t,
             "frame {} processed at {} s, its IMU time {expected} s",
             pair[1].stamp,
             pair[1].t

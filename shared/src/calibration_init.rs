@@ -347,6 +347,10 @@ pub fn estimate_from_rates(
     let integral = RateIntegral::new(imu, b_g);
     let covered = covered_pairs(camera, &integral, range)?;
     let norms: Vec<f64> = covered.iter().map(|c| c.w.norm()).collect();
+    let spread = spread(&norms);
+    if spread.is_nan() || spread < MIN_RATE_SPREAD {
+        return Err(InitError::NoRotation { spread });
+    }
     let score = |t_d: f64| {
         let imu_norms: Vec<f64> = imu_rates(&covered, &integral, t_d)
             .iter()
@@ -390,7 +394,10 @@ pub fn estimate_from_rates(
 /// `R_CI` alone from the camera rates and the IMU samples aligned at a given `t_d` (module docs,
 /// step 3, no search): for an estimator that holds `t_d` fixed, whose rotation must fit the rates
 /// at the `t_d` it keeps, not at one it does not use. The same failures as
-/// [`estimate_from_rates`] but the missing peak; the correlation reported is the one at `t_d`.
+/// [`estimate_from_rates`] but those of the time search (the rate norms' spread, which only the
+/// alignment in time needs, and the peak): a rotation at a constant speed about changing axes
+/// fits; rates all about one axis are refused by the Wahba fit. The correlation reported is the
+/// one at `t_d`.
 pub fn rotation_from_rates(
     camera: &[CameraRate],
     imu: &[ImuSample],
@@ -403,7 +410,7 @@ pub fn rotation_from_rates(
 }
 
 /// The camera rates whose interval the IMU covers at every shift of `range`; an error with fewer
-/// than [`MIN_PAIRS`] of them or with too little rotation to align in time.
+/// than [`MIN_PAIRS`] of them.
 fn covered_pairs<'a>(
     camera: &'a [CameraRate],
     integral: &RateIntegral,
@@ -419,11 +426,6 @@ fn covered_pairs<'a>(
         return Err(InitError::TooFewPairs {
             pairs: covered.len(),
         });
-    }
-    let norms: Vec<f64> = covered.iter().map(|c| c.w.norm()).collect();
-    let spread = spread(&norms);
-    if spread.is_nan() || spread < MIN_RATE_SPREAD {
-        return Err(InitError::NoRotation { spread });
     }
     Ok(covered)
 }
@@ -728,6 +730,41 @@ mod tests {
             }
         }
         ((error / n).sqrt(), (rate / n).sqrt())
+    }
+
+    /// At a constant rate norm about a turning axis the rates carry no timing, so the search
+    /// refuses them (`NoRotation`), but with `t_d` held the rotation fits: noise-free rates give
+    /// it back to round-off.
+    #[test]
+    fn with_t_d_given_a_constant_speed_about_turning_axes_fits_the_rotation() {
+        let r_ci = exp_so3(&Vec3::new(0.4, -1.1, 0.7));
+        let t_d = 0.013;
+        let rate = |t: f64| 0.5 * Vec3::new((0.7 * t).cos(), (0.7 * t).sin(), 0.0);
+        let imu: Vec<ImuSample> = (0..=2400)
+            .map(|k| {
+                let t = k as f64 / 400.0;
+                ImuSample {
+                    t,
+                    w: rate(t),
+                    a: Vec3::zeros(),
+                }
+            })
+            .collect();
+        let integral = RateIntegral::new(&imu, &Vec3::zeros());
+        let camera: Vec<CameraRate> = (10..50)
+            .map(|k| {
+                let (from, to) = (k as f64 / 10.0, (k + 1) as f64 / 10.0);
+                let w = r_ci * integral.mean(from - t_d, to - t_d).unwrap();
+                CameraRate { from, to, w }
+            })
+            .collect();
+        assert!(matches!(
+            estimate_from_rates(&camera, &imu, &Vec3::zeros(), (t_d - 0.05, t_d + 0.05)),
+            Err(InitError::NoRotation { .. })
+        ));
+        let fitted = rotation_from_rates(&camera, &imu, &Vec3::zeros(), t_d).unwrap();
+        assert!(rotation_error(&r_ci, &fitted.r_ci).norm() < 1e-9);
+        assert_eq!(fitted.t_d, t_d);
     }
 
     #[test]

@@ -7,13 +7,12 @@
 //! preintegrated rotation and velocity covariances grow by `q_g^2 T^3 / 12` and `q_a^2 T^3 / 12`
 //! (a Brownian bridge). The whole keyframe interval (one camera period) takes one raised density,
 //! which spreads the gap's variance over the interval. A gap is a sample spacing above 1.5 times the
-//! recording's nominal one (`vicalib_shared::imu::is_gap`; the nominal spacing is the recording's
-//! first, `Smoother`'s `imu_period`).
+//! IMU's nominal one (`vicalib_shared::imu::is_gap`; `1 / imu.rate_hz`, `Smoother`'s `imu_period`).
 
 use vicalib_shared::imu::{gaps_within, ImuChecks, ImuNoise, ImuSample};
 
 /// Whether the samples between `t0` and `t1` leave a gap, a spacing above `1.5 period` (module docs;
-/// `period` is the recording's, not the first spacing of `samples`, which a stream prunes).
+/// `period` the nominal `1 / imu.rate_hz`).
 pub(crate) fn crosses_gap(samples: &[ImuSample], period: f64, t0: f64, t1: f64) -> bool {
     gaps_within(samples, period, t0, t1).next().is_some()
 }
@@ -65,5 +64,31 @@ mod tests {
         assert!(crosses_gap(&samples, p, 0.45, 0.5));
         // The period is the recording's: a buffer that starts across the gap still sees it.
         assert!(crosses_gap(&samples[39..], p, 0.45, 0.5));
+    }
+
+    /// The gap rule's period is the nominal `1 / imu.rate_hz`, not the recording's first spacing:
+    /// with timestamp jitter a short first spacing would make ordinary spacings gaps (and frames
+    /// inside them are not added as keyframes). Here the first spacing is 0.6 periods and the
+    /// next ones 1.2: against the first spacing every one of them would be a gap.
+    #[test]
+    fn the_gap_period_is_the_nominal_one_whatever_the_first_spacing() {
+        let mut data =
+            crate::test_data::random_with_faults(vicalib_shared::sim::FaultConfig::default());
+        let period = 1.0 / data.sensor.imu.rate_hz;
+        let t0 = data.imu[0].t;
+        data.imu[1].t = t0 + 0.6 * period;
+        data.imu[2].t = t0 + 1.8 * period;
+        let smoother = crate::Smoother::new(&data, &crate::SmootherConfig::default()).unwrap();
+        assert_eq!(smoother.base.imu_period, period);
+        assert!(!crosses_gap(
+            &data.imu,
+            smoother.base.imu_period,
+            t0,
+            data.imu[3].t
+        ));
+        assert!(
+            crosses_gap(&data.imu, 0.6 * period, t0, data.imu[3].t),
+            "the old reference"
+        );
     }
 }

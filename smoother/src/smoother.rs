@@ -75,15 +75,6 @@ fn with_imu<'s>(base: &Context<'static>, imu: &'s [ImuSample]) -> Context<'s> {
     Context { imu, ..*base }
 }
 
-/// The nominal sample period of a recording: its first spacing (`imu_gaps.rs`; infinite with fewer
-/// than two samples, so no gap is seen).
-pub(crate) fn nominal_period(imu: &[ImuSample]) -> f64 {
-    match imu {
-        [first, second, ..] => second.t - first.t,
-        _ => f64::INFINITY,
-    }
-}
-
 /// Keyframes closer than this in IMU time (s) are not added (a frame too close to the last).
 const MIN_KEYFRAME_GAP: f64 = 1e-4;
 
@@ -138,16 +129,16 @@ impl<'a> Smoother<'a> {
             Cow::Borrowed(dataset.global_poses.as_slice()),
             Cow::Borrowed(dataset.groundtruth.as_slice()),
         );
-        Self::over(&dataset.sensor, config, data, nominal_period(&dataset.imu))
+        Self::over(&dataset.sensor, config, data)
     }
 
-    /// A smoother over `imu`, global poses and ground truth, the IMU's nominal sample period
-    /// `imu_period` (`imu_gaps.rs`).
+    /// A smoother over `imu`, global poses and ground truth. The gap rule's period is the IMU's
+    /// nominal one, `1 / imu.rate_hz` (as the filter's, `vicalib_shared::imu::is_gap`): a
+    /// recording's own spacings carry its timestamp jitter.
     pub(crate) fn over(
         sensor: &SensorConfig,
         config: &SmootherConfig,
         (imu, global_poses, truth): Measurements<'a>,
-        imu_period: f64,
     ) -> Result<Self, SmootherError> {
         config.validate().map_err(SmootherError::Config)?;
         Ok(Self {
@@ -158,7 +149,7 @@ impl<'a> Smoother<'a> {
             truth,
             base: Context {
                 imu: &[],
-                imu_period,
+                imu_period: 1.0 / sensor.imu.rate_hz,
                 noise: sensor.imu.noise,
                 features: FeatureModel::new(sensor, config.huber),
                 global_pose: sensor.global_pose,
@@ -347,6 +338,11 @@ impl<'a> Smoother<'a> {
         self.restarts.push(t);
         self.prior_dropped.get_or_insert(t);
         self.restart_prior();
+        // A rewind must not return to a calibration from before the restart (the rejected one),
+        // as in the filter's re-initialization.
+        if let Some(monitor) = self.motion.as_mut() {
+            monitor.forget_calibration_history();
+        }
     }
 
     /// The prior's part of [`Smoother::restart_calibration`].

@@ -2,8 +2,8 @@
 //! the window needs, so that a run of any length takes bounded memory.
 //!
 //! - IMU samples pass the shared screen (`vicalib_shared::imu::ImuScreen`, the streaming form of
-//!   the `screen_all` of `run_smoother`), then enter the smoother's own buffer. The nominal period
-//!   of the gap check (`imu_gaps.rs`) is the first spacing of the kept samples, as in a batch run.
+//!   the `screen_all` of `run_smoother`), then enter the smoother's own buffer. The period of
+//!   the gap check (`imu_gaps.rs`) is the nominal `1 / imu.rate_hz`, as in a batch run.
 //!   A gap longer than `imu_checks.max_gap` is returned as [`SmootherError::ImuGap`] when the
 //!   sample after it arrives (a batch run refuses the recording before it starts); the estimates
 //!   taken before it are valid, and the stream is not to be fed further.
@@ -20,7 +20,6 @@
 //! - [`SmootherStream::finish`] releases what the screen holds and steps the frames still waiting
 //!   (those past the last IMU sample are skipped, as in a batch run).
 
-use crate::smoother::nominal_period;
 use crate::{Smoother, SmootherConfig, SmootherError};
 use serde::Serialize;
 use std::borrow::Cow;
@@ -71,7 +70,7 @@ impl SmootherStream {
             Cow::Owned(start.into_iter().collect()),
         );
         Ok(Self {
-            smoother: Smoother::over(sensor, config, data, f64::INFINITY)?,
+            smoother: Smoother::over(sensor, config, data)?,
             screen: ImuScreen::new(config.imu_checks),
             released: Vec::new(),
             frames: VecDeque::new(),
@@ -136,14 +135,9 @@ impl SmootherStream {
         }
     }
 
-    /// Moves the released samples into the smoother's buffer; the nominal period is set by the
-    /// first two.
+    /// Moves the released samples into the smoother's buffer.
     fn keep_released(&mut self) {
-        let smoother = &mut self.smoother;
-        smoother.imu.to_mut().append(&mut self.released);
-        if !smoother.base.imu_period.is_finite() {
-            smoother.base.imu_period = nominal_period(&smoother.imu);
-        }
+        self.smoother.imu.to_mut().append(&mut self.released);
     }
 
     /// Steps the waiting frames whose IMU time the buffer has passed (all of them at the `end`).

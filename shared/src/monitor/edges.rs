@@ -35,8 +35,12 @@
 //!
 //! **Change point.** When a class starts at `t`, [`change_point`] gives the earliest state time
 //! `tau` of a bounded history such that every sub-window in `[tau, t]` holds the class fitted on
-//! the current window (the same test). With the edge rule, every sub-window of the current window
-//! holds it, so `tau <= t - W` whenever the history reaches further back than the window.
+//! the current window (the same test). With the edge rule every sub-window of the current window
+//! holds it, so `tau` is at or near `t - W` (not exactly bounded by it: the window's first
+//! sub-window also takes the IMU samples before its first state, the history's does not). In the
+//! cases measured (the unit tests, the chained scenario) the class starts one state after the
+//! previous window failed, and `tau` equals `t - W`: the gain over the earlier `t - W` rewind
+//! comes from the later start of the class, not from a search reaching further back.
 
 use super::motion::{global_accelerations, moments, spread, StateSample, Thresholds};
 use crate::geometry::{Mat3, Vec3};

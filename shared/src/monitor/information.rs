@@ -60,7 +60,7 @@ pub struct InformationMonitorConfig {
     /// (`hold = "motion"` or `"both"`; [`super::online`]). Default: the classifier's defaults.
     pub motion: MotionMonitorConfig,
     /// When the motion's class starts holding directions, first rewind the calibration along them
-    /// to its estimate at the start of the class's window ([`super::rewind`]): what the
+    /// to its estimate at the class's change point ([`super::rewind`], [`super::edges`]): what the
     /// classifier's latency let the motion do along them is undone. Only with `protect` and
     /// `hold = "motion"` or `"both"`. Default off.
     pub rewind: bool,
