@@ -354,3 +354,31 @@ fn print_the_convergence_after_a_wrong_prior_is_reported() {
         }
     }
 }
+
+/// Both faults: the prior 10 sigma off (restarted from the first report) and, once the smoother
+/// has converged, the outlier burst of the test above from 20 s, with the gate alone. After a
+/// restart every report restarts and the restart rule watches to the end (`recovery.rs`), so the
+/// burst restarts the calibration again: measured (seed 1, 40 s) 10 restarts before the burst
+/// (the last at 12.3 s) and 14 within it (20.4 to 27.4 s; reports at 2.2, 22.2 and 25.0 s), ending
+/// 0.067 deg, 29.6 mm, 0.29 ms off. So the restarts during a burst cost accuracy but do not run
+/// away, as they did when a burst's first report restarted a calibration that had not been
+/// rejected (32.5 deg, 40 m). Asserted: the outlier test's bound, and that the burst did restart.
+#[test]
+fn a_wrong_prior_then_an_outlier_burst_restarts_within_the_burst_and_does_not_run_away() {
+    let data = random_with_faults(FaultConfig {
+        outlier_bursts: vec![OutlierBurst {
+            start: 20.0,
+            length: 10.0,
+            fraction: 0.1,
+        }],
+        initial_calibration_offset_sigma: 10.0,
+        ..FaultConfig::default()
+    });
+    let (f, report) = final_errors(&data, &gated());
+    let burst = data.imu[0].t + 20.0;
+    assert!(
+        report.calibration_restarts.iter().any(|t| *t > burst),
+        "{report:?}"
+    );
+    assert!(f.translation_norm_m < 0.5 && f.rotation_deg < 1.0, "{f:?}");
+}
