@@ -31,7 +31,9 @@
 //!   rejections (`vicalib_shared::rejection`) and reported in [`Msckf::inconsistencies`]. With
 //!   `reinitialize_on_inconsistency` each report also re-initializes `R_CI` and `t_d` from the
 //!   angular rates of the last seconds and restarts the calibration (`crate::reinit`), recorded
-//!   in [`Msckf::reinitializations`].
+//!   in [`Msckf::reinitializations`]. With `reinitialization.restart_while_converging` the
+//!   calibration then keeps restarting while it converges (`crate::reinit`), recorded in
+//!   [`Msckf::calibration_restarts`].
 //! - After every frame the state must pass [`crate::health`]: a NaN, Inf or a covariance that is
 //!   not symmetric positive definite stops the filter with [`FilterError::Unhealthy`].
 //!
@@ -58,6 +60,7 @@ use vicalib_shared::estimate::EstimateSample;
 use vicalib_shared::imu::{interpolate, is_gap, ImuNoise, ImuSample, ImuScreen, ScreenReport};
 use vicalib_shared::monitor::information::InformationFlag;
 use vicalib_shared::rejection::{Inconsistency, RejectionCheck};
+use vicalib_shared::restart::Recovery;
 use vicalib_shared::sensors::MeasurementKind;
 use vicalib_shared::state::{Calibration, ImuState};
 
@@ -129,6 +132,10 @@ pub struct Msckf {
     /// Camera rates and IMU samples for a re-initialization (when the reaction is on).
     rates: Option<RateHistory>,
     reinitializations: Vec<Reinitialization>,
+    /// The restarts while the calibration converges (`restart_while_converging`, `crate::reinit`).
+    recovery: Recovery,
+    /// IMU times of those restarts.
+    restarts: Vec<f64>,
     /// The error that stopped the filter.
     stopped: Option<FilterError>,
 }
@@ -212,6 +219,8 @@ impl Msckf {
                 .reinitialize_on_inconsistency
                 .then(|| RateHistory::new(config.reinitialization.history)),
             reinitializations: Vec::new(),
+            recovery: Recovery::Idle,
+            restarts: Vec::new(),
             stopped: None,
         })
     }
@@ -265,6 +274,12 @@ impl Msckf {
     /// Every re-initialization of the calibration (`reinitialize_on_inconsistency`), in order.
     pub fn reinitializations(&self) -> &[Reinitialization] {
         &self.reinitializations
+    }
+
+    /// IMU times of the calibration's restarts while it converges after a re-initialization
+    /// (`reinitialization.restart_while_converging`, `crate::reinit`), in order.
+    pub fn calibration_restarts(&self) -> &[f64] {
+        &self.restarts
     }
 
     /// The health check of the current state ([`crate::health`]); `Ok` before the start.
@@ -484,6 +499,8 @@ impl Msckf {
         }
         if self.prior_check.detections.len() > reported {
             self.reinitialize();
+        } else if full && change.is_some() {
+            self.restart_if_far();
         }
         let Some(state) = self.state.as_mut() else {
             return Ok(());
@@ -543,27 +560,54 @@ impl Msckf {
         });
         // A rejected candidate: the report still says the covariance is wrong, so the
         // calibration restarts at its current values (`crate::reinit`).
+        let t = state.t;
         if let Ok((candidate, _, comparison)) = outcome {
-            let new = if comparison.accepts() { candidate } else { old };
-            let sigmas = (
-                settings.sigma_theta.unwrap_or(self.prior.sigma_theta),
-                settings.sigma_p.unwrap_or(self.prior.sigma_p),
-                settings.sigma_t_d.unwrap_or(self.prior.sigma_t_d),
-            );
-            let on = [blocks.rotation, blocks.translation, blocks.time_offset];
-            restart_calibration(state, new, sigmas, on);
-            if let Some(monitor) = self.monitor.as_mut() {
-                monitor.forget_calibration_history();
-            }
-            self.tracks = Tracks::default();
-            self.ended.clear();
             rates.clear();
+            self.restart(if comparison.accepts() { candidate } else { old });
+            if self.config.reinitialization.restart_while_converging {
+                self.recovery = Recovery::Restarted;
+            }
         }
-        self.reinitializations.push(Reinitialization {
-            t: state.t,
-            old,
-            outcome,
-        });
+        self.reinitializations
+            .push(Reinitialization { t, old, outcome });
+    }
+
+    /// After an update that is not a report's: the restart rule while the calibration converges
+    /// (`crate::reinit`), a restart at the current values when the estimate has left the
+    /// reference's region.
+    fn restart_if_far(&mut self) {
+        let Some(state) = self.state.as_ref() else {
+            return;
+        };
+        let sample = state.sample(0.0);
+        let (c, covariance) = (&sample.calibration, &sample.calibration_covariance);
+        let estimated = self.config.estimated_blocks();
+        if self.recovery.must_restart(c, covariance, &estimated) {
+            self.restarts.push(state.t);
+            self.restart(*c);
+        }
+    }
+
+    /// Restarts the calibration at `calibration` (`crate::reinit::restart_calibration`, the
+    /// re-initialization's sigmas), with the tracks and the monitor's history made with the old one.
+    fn restart(&mut self, calibration: Calibration) {
+        let Some(state) = self.state.as_mut() else {
+            return;
+        };
+        let settings = &self.config.reinitialization;
+        let sigmas = (
+            settings.sigma_theta.unwrap_or(self.prior.sigma_theta),
+            settings.sigma_p.unwrap_or(self.prior.sigma_p),
+            settings.sigma_t_d.unwrap_or(self.prior.sigma_t_d),
+        );
+        let blocks = self.config.estimated_blocks();
+        let on = [blocks.rotation, blocks.translation, blocks.time_offset];
+        restart_calibration(state, calibration, sigmas, on);
+        if let Some(monitor) = self.monitor.as_mut() {
+            monitor.forget_calibration_history();
+        }
+        self.tracks = Tracks::default();
+        self.ended.clear();
     }
 
     fn process_global_pose(&mut self, pose: &GlobalPose) -> Result<(), FilterError> {

@@ -17,6 +17,28 @@
 //! the guard, which left the filter as it was after a rejection, ended 1.0 to 5.3 m off on six
 //! of 20 seeds where doing nothing ends 0.73 to 0.93 m off; docs/RELIABILITY.md). Every attempt is recorded
 //! ([`Reinitialization`]).
+//!
+//! The updates made while the calibration was far off were linearized there, and the covariance
+//! they leave is too confident about it, as the smoother's prior was (`smoother/src/recovery.rs`).
+//! So with `restart_while_converging` the calibration keeps restarting after a re-initialization
+//! by the smoother's rule (`vicalib_shared::restart::Recovery`): the calibration and its marginal
+//! covariance `P_cc` after the first update following the restart with a full window of clones
+//! are the reference, and when a later update leaves the estimate outside the reference's 99.9%
+//! chi-squared region the
+//! calibration restarts again at its current values, as a rejected candidate's does (the same
+//! sigmas, cross-covariances zeroed, clones and tracks dropped). The rate initializer is not asked
+//! again there: no report says the data reject the estimate, which the filter has just moved
+//! there from the features since the restart, and the rates alone are coarser (within 14 deg and
+//! 52 ms in their tests) than the features after a few seconds. Recorded in
+//! `Msckf::calibration_restarts`.
+//!
+//! Why a full window: the smoother's reference is its solve after a restart, which holds the
+//! window's data (its keyframes survive the restart). The filter's restart drops its clones, so
+//! its first update after one rests on a few frames, and its `P_cc` is near the restart sigmas
+//! (0.3 rad, 1 m): measured with that reference, the rule fired on 3 of the 20 seeds of
+//! `fault-seeds` at 40 s and not on the test's seed, whose convergence it was meant for. With the
+//! window full again (`window` clones, the first update before a marginalization) the reference
+//! holds a window's data, as the smoother's does.
 
 use crate::state::{FilterState, CLONES};
 use serde::{Deserialize, Serialize};
@@ -39,6 +61,11 @@ pub struct ReinitializationConfig {
     pub sigma_theta: Option<f64>,
     pub sigma_p: Option<f64>,
     pub sigma_t_d: Option<f64>,
+    /// After a re-initialization, restart the calibration again at its current values whenever
+    /// the estimate leaves the 99.9% region of the first update after the restart (module docs,
+    /// `vicalib_shared::restart::Recovery`). Default off (measured on 40 seeds: better counts
+    /// within the clean bounds but worse on some seeds, and a divergence; docs/RELIABILITY.md).
+    pub restart_while_converging: bool,
 }
 
 impl Default for ReinitializationConfig {
@@ -49,6 +76,7 @@ impl Default for ReinitializationConfig {
             sigma_theta: Some(RESTART_SIGMAS.0),
             sigma_p: Some(RESTART_SIGMAS.1),
             sigma_t_d: Some(RESTART_SIGMAS.2),
+            restart_while_converging: false,
         }
     }
 }

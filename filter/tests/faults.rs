@@ -212,7 +212,8 @@ fn a_frozen_imu_is_detected_dropped_and_bridged() {
 
 /// The prior 10 sigma off (40 deg, 0.87 m, 0.2 s) is reported within 3 s; each report
 /// re-initializes `R_CI` and `t_d` from the angular rates (the first, with too few rates yet,
-/// fails and is recorded), and the restarted calibration converges within the clean bounds.
+/// fails and is recorded), and the restarted calibration converges within the clean bounds, with
+/// `restart_while_converging` too (which restarts it again on this seed).
 #[test]
 fn a_calibration_prior_far_outside_its_sigma_is_reported_and_reinitialized() {
     let data = prior_10_sigma_off(DURATION);
@@ -235,6 +236,30 @@ fn a_calibration_prior_far_outside_its_sigma_is_reported_and_reinitialized() {
         detections.len()
     );
     f.within(CLEAN_BOUNDS).unwrap();
+    assert!(filter.calibration_restarts().is_empty());
+    // With `restart_while_converging` the calibration restarts again after the first report while
+    // it converges, and ends within the clean bounds too; on clean data it never restarts.
+    let mut converging = MsckfConfig::default();
+    converging.reinitialization.restart_while_converging = true;
+    let (mut filter, result) = run(&data, &converging);
+    result.expect("the filter runs on");
+    let restarts = filter.calibration_restarts().to_vec();
+    let reinitialized = filter.reinitializations().to_vec();
+    assert!(
+        restarts.first().is_some_and(|&t| t > reinitialized[0].t),
+        "{restarts:?}, {reinitialized:?}"
+    );
+    let f = final_errors(&mut filter, &data);
+    eprintln!(
+        "restarting while converging: final calibration error {f:?}, restarts at {:?} s",
+        restarts.iter().map(|t| t - t0).collect::<Vec<_>>()
+    );
+    f.within(CLEAN_BOUNDS).unwrap();
+    let (filter, _) = run(
+        &faulty_dataset(DURATION, FaultConfig::default()),
+        &converging,
+    );
+    assert!(filter.inconsistencies().is_empty() && filter.calibration_restarts().is_empty());
     // Without the reaction the filter only reports, and never recovers.
     let config = MsckfConfig {
         reinitialize_on_inconsistency: false,
@@ -449,6 +474,38 @@ fn print_the_final_errors_after_each_fault() {
                 g.candidate
             ),
             Err(e) => println!("re-initialization at {t:.2} s failed: {e}"),
+        }
+    }
+    let mut converging = MsckfConfig::default();
+    converging.reinitialization.restart_while_converging = true;
+    let cases = [
+        ("prior 10 sigma off", prior_10_sigma_off(DURATION)),
+        (
+            "prior 10 sigma off, t_d low, 20 s",
+            prior_with_t_d_low(20.0),
+        ),
+        ("prior 10 sigma off, t_d low", prior_with_t_d_low(DURATION)),
+    ];
+    for (name, data) in cases {
+        for config in [&MsckfConfig::default(), &converging] {
+            let (mut filter, result) = run(&data, config);
+            let f = final_errors(&mut filter, &data);
+            let t0 = data.imu[0].t;
+            let restarts: Vec<String> = filter
+                .calibration_restarts()
+                .iter()
+                .map(|t| format!("{:.2}", t - t0))
+                .collect();
+            println!(
+                "{name}, restart_while_converging {}: {:.3} deg, {:.1} mm, {:.2} ms; {} reports, restarts while converging at [{}] s; {:?}",
+                config.reinitialization.restart_while_converging,
+                f.rotation_deg,
+                1e3 * f.translation_norm_m,
+                1e3 * f.time_offset_s.abs(),
+                filter.inconsistencies().len(),
+                restarts.join(", "),
+                result.map(|()| filter.stats())
+            );
         }
     }
 }

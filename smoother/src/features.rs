@@ -99,12 +99,8 @@ pub(crate) fn add_sightings(
 /// `(tested, rejected)`: features that reached the gate and those it rejected.
 pub(crate) type GateCount = (usize, usize);
 
-/// The Wilson-Hilferty chi-squared quantile of `k` degrees of freedom at normal quantile `z`.
-pub(crate) fn chi2_quantile(k: usize, z: f64) -> f64 {
-    let k = k as f64;
-    let c = 2.0 / (9.0 * k);
-    k * (1.0 - c + z * c.sqrt()).powi(3)
-}
+/// The Wilson-Hilferty chi-squared quantile, shared with the restart rule.
+pub(crate) use vicalib_shared::restart::chi2_quantile;
 
 pub(crate) fn activate(
     context: &Context,

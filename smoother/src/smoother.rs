@@ -12,7 +12,6 @@ use crate::marginalization::marginalize_oldest;
 use crate::normal_equations::{linearize, Context, FeatureSet, NormalEquations, Scope};
 use crate::prior::{calibration_information, Prior};
 use crate::protection::{window_flags, HeldBasis};
-use crate::recovery::Recovery;
 use crate::solver::{fixed_indices, hold_fixed, solve, SolveReport};
 use crate::window::{GlobalPoseLink, Keyframe, Window, KEYFRAME_DIM};
 use crate::SmootherError;
@@ -30,7 +29,7 @@ use vicalib_shared::monitor::information::InformationFlag;
 use vicalib_shared::monitor::online::{held_flags, MotionHold};
 use vicalib_shared::monitor::StateSample;
 use vicalib_shared::rejection::{Inconsistency, RejectionCheck};
-use vicalib_shared::restart::RESTART_SIGMAS;
+use vicalib_shared::restart::{Recovery, RESTART_SIGMAS};
 use vicalib_shared::sensors::ImuPose;
 use vicalib_shared::state::{index, Calibration};
 

@@ -10,7 +10,8 @@
 //! features a frame) with the fault settings of the tests, and the default estimator settings:
 //!
 //! - `prior`: the initial calibration 10 prior sigmas off (40 deg, 0.87 m, 0.2 s), the MSCKF with
-//!   `reinitialize_on_inconsistency` on (the default) and off;
+//!   `reinitialize_on_inconsistency` on (the default), on with `reinitialization.restart_while_converging`,
+//!   and off;
 //! - `saturated`: the IMU clipped from 1 s on at the 99.8th percentile of that seed's clean
 //!   readings (per sensor, over all components), the MSCKF given that range;
 //! - the smoother on `prior` with the feature gate of its test (`feature_gate = 2.33`; it restarts
@@ -20,8 +21,8 @@
 //! It prints a Markdown table, a row per seed and a column per case: the final calibration
 //! errors, rotation (deg) / translation (mm) ± the estimator's own final `p_CI` sigma / |t_d|
 //! (ms), in bold where at or beyond the clean bounds (0.1 deg, 5 mm, 0.5 ms), and the
-//! inconsistency reports and re-initializations (accepted by the guard / attempted) or the
-//! smoother's calibration restarts; then every
+//! inconsistency reports and re-initializations (accepted by the guard / attempted) with the
+//! MSCKF's restarts while converging after them, or the smoother's calibration restarts; then every
 //! re-initialization of the MSCKF, with the calibration's error before it, the candidate's error
 //! and whether the guard accepted it, or why it failed; then, per seed, how the rate initializer alone does over the 6 s
 //! windows of the clean data ([`initializer_windows`]); then the count of seeds within the clean
@@ -65,8 +66,8 @@ struct Outcome {
     reinitializations: Option<(usize, usize)>,
     /// One line per re-initialization attempt (MSCKF).
     details: Vec<String>,
-    /// The smoother's calibration restarts (`restart_calibration_on_inconsistency`); `None` for
-    /// the MSCKF.
+    /// The smoother's calibration restarts (`restart_calibration_on_inconsistency`), or the
+    /// MSCKF's restarts while converging after a re-initialization (`restart_while_converging`).
     restarts: Option<usize>,
 }
 
@@ -183,7 +184,7 @@ fn msckf(case: &'static str, data: &Dataset, config: &MsckfConfig) -> Outcome {
             attempts.len(),
         )),
         details,
-        restarts: None,
+        restarts: Some(filter.calibration_restarts().len()),
     }
 }
 
@@ -243,11 +244,18 @@ fn seed_outcomes(seed: u64, duration: f64) -> (Vec<Outcome>, String) {
         reinitialize_on_inconsistency: false,
         ..MsckfConfig::default()
     };
+    let mut converging = MsckfConfig::default();
+    converging.reinitialization.restart_while_converging = true;
     let clean = dataset(seed, duration, FaultConfig::default());
     let (saturated_data, saturated_config) = saturated(&clean, seed, duration);
     let cases = vec![
         msckf("MSCKF, no fault", &clean, &MsckfConfig::default()),
         msckf("MSCKF, prior 10 sigma off", &prior, &MsckfConfig::default()),
+        msckf(
+            "MSCKF, prior 10 sigma off, restart while converging",
+            &prior,
+            &converging,
+        ),
         msckf("MSCKF, prior 10 sigma off, no reaction", &prior, &off),
         msckf("MSCKF, saturated IMU", &saturated_data, &saturated_config),
         smoother("smoother (gate), no fault", &clean),
@@ -363,7 +371,12 @@ fn cell(o: &Outcome) -> String {
         notes.push(format!("re-init {ok}/{attempts}"));
     }
     if let Some(n) = o.restarts.filter(|n| *n > 0) {
-        notes.push(format!("{n} restarts"));
+        let kind = if o.reinitializations.is_some() {
+            " while converging"
+        } else {
+            ""
+        };
+        notes.push(format!("{n} restarts{kind}"));
     }
     if notes.is_empty() {
         errors
