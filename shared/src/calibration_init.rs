@@ -623,16 +623,6 @@ impl RateHistory {
         self.snapshot().estimate(b_g, range)
     }
 
-    /// [`compare_on_rates`] on what the history holds.
-    pub fn compare(
-        &self,
-        b_g: &Vec3,
-        current: (&Rot3, f64),
-        candidate: (&Rot3, f64),
-    ) -> Result<RateComparison, InitError> {
-        self.snapshot().compare(b_g, current, candidate)
-    }
-
     /// Forgets the frames (after a re-initialization, the next one needs new data).
     pub fn clear(&mut self) {
         self.frames.clear();
@@ -849,6 +839,7 @@ mod tests {
         let estimated = (estimate.r_ci, estimate.t_d);
         let compare = |current: &(Rot3, f64), candidate: &(Rot3, f64)| {
             let c = history
+                .snapshot()
                 .compare(&b_g, (&current.0, current.1), (&candidate.0, candidate.1))
                 .unwrap();
             eprintln!("{c:?}, ratio {:.2}", c.current / c.candidate);
@@ -884,7 +875,7 @@ mod tests {
         let other = (&searched.r_ci, searched.t_d);
         assert_eq!(
             snapshot.compare(&b_g, right, other),
-            history.compare(&b_g, right, other)
+            compare_on_rates(&history.camera_rates(), &snapshot.imu, &b_g, right, other)
         );
         let degrees = |r: &Rot3| rotation_error(&truth.r_ci, r).norm().to_degrees();
         let at_truth = snapshot.rotation_at(&b_g, truth.t_d).unwrap();
