@@ -579,12 +579,14 @@ impl Msckf {
         let Some(state) = self.state.as_ref() else {
             return;
         };
-        let sample = state.sample(0.0);
-        let (c, covariance) = (&sample.calibration, &sample.calibration_covariance);
+        if self.recovery == Recovery::Idle {
+            return;
+        }
+        let (c, covariance) = (state.calibration, state.calibration_covariance());
         let estimated = self.config.estimated_blocks();
-        if self.recovery.must_restart(c, covariance, &estimated) {
+        if self.recovery.must_restart(&c, &covariance, &estimated) {
             self.restarts.push(state.t);
-            self.restart(*c);
+            self.restart(c);
         }
     }
 

@@ -145,10 +145,16 @@ impl FilterState {
             imu: self.imu,
             pose_covariance,
             calibration: self.calibration,
-            calibration_covariance: CalibrationCovariance::from(
-                p.fixed_view::<7, 7>(index::THETA_C, index::THETA_C),
-            ),
+            calibration_covariance: self.calibration_covariance(),
         }
+    }
+
+    /// The calibration block's marginal covariance `P_cc` (MODEL order `[theta_c, p_CI, t_d]`).
+    pub fn calibration_covariance(&self) -> CalibrationCovariance {
+        CalibrationCovariance::from(
+            self.covariance
+                .fixed_view::<7, 7>(index::THETA_C, index::THETA_C),
+        )
     }
 
     /// The joint covariance of the IMU and calibration errors (the first `CLONES` rows), for the
