@@ -563,3 +563,188 @@ fn print_the_saturation_figures() {
         );
     }
 }
+
+/// The filter's consistency after a frame, against the truth of `data`: the NEES of the IMU
+/// velocity and of `[theta, b_g, v_GI, b_a]` (the error state's first 12 entries), the velocity
+/// error (m/s), and the calibration's NEES (7) with its rotation (deg), translation (mm) and
+/// `t_d` (ms, estimate minus truth) errors.
+fn consistency(filter: &Msckf, data: &Dataset) -> [f64; 7] {
+    use nalgebra::{DMatrix, DVector};
+    use vicalib_shared::geometry::rotation_error;
+    let s = filter.state().expect("started");
+    let g = vicalib_shared::estimate::interpolate_truth(&data.groundtruth, s.t)
+        .unwrap()
+        .state;
+    let truth = data.sensor.calibration_truth.unwrap();
+    let parts = [
+        rotation_error(&g.r_ig, &s.imu.r_ig),
+        g.b_g - s.imu.b_g,
+        g.v_gi - s.imu.v_gi,
+        g.b_a - s.imu.b_a,
+        rotation_error(&truth.r_ci, &s.calibration.r_ci),
+        truth.p_ci - s.calibration.p_ci,
+    ];
+    let mut e = DVector::from_iterator(18, parts.iter().flat_map(|v| v.iter().copied()));
+    e = e.push(truth.t_d - s.calibration.t_d);
+    // Indices of the error state (index::THETA ... index::TD); the IMU position is not tested.
+    let imu: Vec<usize> = (0..12).collect();
+    let calibration: Vec<usize> = (15..22).collect();
+    let nees = |idx: &[usize]| {
+        let at = |i: usize| if i < 12 { i } else { i - 3 };
+        let p = DMatrix::from_fn(idx.len(), idx.len(), |i, j| s.covariance[(idx[i], idx[j])]);
+        let e = DVector::from_fn(idx.len(), |i, _| e[at(idx[i])]);
+        p.cholesky().map_or(f64::NAN, |c| e.dot(&c.solve(&e)))
+    };
+    [
+        nees(&[6, 7, 8]),
+        nees(&imu),
+        parts[2].norm(),
+        nees(&calibration),
+        parts[4].norm().to_degrees(),
+        1e3 * parts[5].norm(),
+        1e3 * (s.calibration.t_d - truth.t_d),
+    ]
+}
+
+/// The figures of docs/RELIABILITY.md on why `restart_while_converging` diverges on the data of
+/// `frames_the_state_has_passed_after_t_d_grows_are_dropped` (the prior's `t_d` 0.2 s low) and
+/// why the reaction alone fails on seed 3003 of `fault-seeds`: after every frame in a span, the
+/// consistency of the state against the truth ([`consistency`]) and the restarts so far; then the
+/// largest IMU NEES of the run and the final errors. The last three cases start the filter on
+/// clean data at the truth moved `k` times the error of the first re-initialization of the
+/// `t_d`-low run, with the restart sigmas: the calibration NEES after the first updates grows
+/// with `k`, the linearization error of updates at a calibration that far off. About 2 s:
+/// `cargo test -p vicalib-filter --release --test faults print_the_consistency_around_the_restarts -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn print_the_consistency_around_the_restarts() {
+    use vicalib_shared::geometry::{exp_so3, rotation_error};
+    let seed_3003 = vicalib_shared::sim::simulate(&vicalib_shared::sim::SimConfig {
+        seed: 3003,
+        duration: Some(DURATION),
+        faults: FaultConfig {
+            initial_calibration_offset_sigma: 10.0,
+            ..FaultConfig::default()
+        },
+        ..vicalib_shared::sim::SimConfig::default()
+    })
+    .unwrap();
+    let t_d_low = prior_with_t_d_low(20.0);
+    let mut rule = MsckfConfig::default();
+    rule.reinitialization.restart_while_converging = true;
+    let no_fej = MsckfConfig {
+        fej: false,
+        ..rule.clone()
+    };
+    let (first, _) = run(&t_d_low, &MsckfConfig::default());
+    let Ok((candidate, _, _)) = first.reinitializations()[0].outcome else {
+        panic!("the first re-initialization has a candidate");
+    };
+    let truth = t_d_low.sensor.calibration_truth.unwrap();
+    let moved = |k: f64| {
+        let mut data = faulty_dataset(20.0, FaultConfig::default());
+        let prior = &mut data.sensor.calibration_initial;
+        let sigmas = vicalib_shared::restart::RESTART_SIGMAS;
+        (prior.sigma_theta, prior.sigma_p, prior.sigma_t_d) = sigmas;
+        prior.guess.r_ci =
+            exp_so3(&(-k * rotation_error(&candidate.r_ci, &truth.r_ci))) * truth.r_ci;
+        prior.guess.p_ci = truth.p_ci + k * (candidate.p_ci - truth.p_ci);
+        prior.guess.t_d = truth.t_d + k * (candidate.t_d - truth.t_d);
+        data
+    };
+    let default = MsckfConfig::default();
+    let cases = [
+        ("t_d low, reaction only", &t_d_low, &default, (2.0, 10.0)),
+        (
+            "t_d low, restart while converging",
+            &t_d_low,
+            &rule,
+            (2.0, 10.0),
+        ),
+        (
+            "t_d low, restart while converging, no FEJ",
+            &t_d_low,
+            &no_fej,
+            (2.0, 5.0),
+        ),
+        ("seed 3003, reaction only", &seed_3003, &default, (2.0, 5.0)),
+        (
+            "seed 3003, restart while converging",
+            &seed_3003,
+            &rule,
+            (2.0, 5.0),
+        ),
+        (
+            "clean, start 0 x the re-initialization's error",
+            &moved(0.0),
+            &default,
+            (0.0, 1.0),
+        ),
+        (
+            "clean, start 0.5 x the re-initialization's error",
+            &moved(0.5),
+            &default,
+            (0.0, 1.0),
+        ),
+        (
+            "clean, start 1 x the re-initialization's error",
+            &moved(1.0),
+            &default,
+            (0.0, 1.0),
+        ),
+    ];
+    for (name, data, config, span) in cases {
+        print_consistency(name, data, config, span);
+    }
+}
+
+/// Runs `config` on `data`, printing [`consistency`] after every frame whose IMU time (from the
+/// first IMU sample) is in `from..=to`, then the largest IMU NEES (with its time) and the final
+/// one, the final errors (`t_d` signed, estimate minus truth) and what became of the frames.
+fn print_consistency(name: &str, data: &Dataset, config: &MsckfConfig, (from, to): (f64, f64)) {
+    println!("{name}:");
+    let start = start_for(config.init.mode, &data.imu, &data.groundtruth).unwrap();
+    let mut filter = Msckf::new(config, &data.sensor, start).unwrap();
+    let (mut frames, mut seen, mut worst) = (data.frames.iter().peekable(), 0, (0.0f64, 0.0));
+    let t0 = data.imu[0].t;
+    for sample in &data.imu {
+        while let Some(frame) = frames.next_if(|f| f.stamp <= sample.t + 1.0) {
+            filter.feed_frame(frame.clone()).unwrap();
+        }
+        filter.feed_imu(*sample).unwrap();
+        if filter.estimates().len() == seen {
+            continue;
+        }
+        seen = filter.estimates().len();
+        let c = consistency(&filter, data);
+        let t = filter.state().unwrap().t - t0;
+        if c[1] > worst.0 {
+            worst = (c[1], t);
+        }
+        if (from..=to).contains(&t) {
+            println!(
+                "  {t:.3} s, {} clones: NEES velocity {:.1}, IMU {:.1}, velocity error {:.3} m/s; calibration NEES {:.1}, {:.2} deg, {:.0} mm, {:+.1} ms; {} re-initializations, {} restarts while converging",
+                filter.state().unwrap().clones.len(),
+                c[0], c[1], c[2], c[3], c[4], c[5], c[6],
+                filter.reinitializations().len(),
+                filter.calibration_restarts().len()
+            );
+        }
+    }
+    let last = consistency(&filter, data);
+    let queued = filter.buffer_sizes().frames;
+    let f = final_errors(&mut filter, data);
+    println!(
+        "  largest IMU NEES {:.0} at {:.2} s, final {:.1}; final {:.3} deg, {:.1} mm, {:+.2} ms; of {} frames {} processed, {} before the start, {} behind the state, {queued} still queued",
+        worst.0,
+        worst.1,
+        last[1],
+        f.rotation_deg,
+        1e3 * f.translation_norm_m,
+        last[6],
+        data.frames.len(),
+        filter.stats().frames,
+        filter.stats().frames_before_start,
+        filter.stats().frames_behind_state,
+    );
+}
