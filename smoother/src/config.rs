@@ -66,6 +66,11 @@ pub struct SmootherConfig {
     /// Default on: it removes the bias that information left (docs/RELIABILITY.md) and changes
     /// nothing without a report.
     pub restart_calibration_on_inconsistency: bool,
+    /// How long (s of IMU time) after the first restart of a chain a later restart re-runs the
+    /// frames since then from the current calibration instead of discarding them
+    /// (`smoother/src/replay.rs`); 0: never. It bounds the frames and IMU samples held for it.
+    /// Default 20.
+    pub restart_replay_horizon: f64,
 }
 
 impl Default for SmootherConfig {
@@ -89,6 +94,7 @@ impl Default for SmootherConfig {
             prior_check: RejectionCheckConfig::default(),
             drop_prior_on_inconsistency: true,
             restart_calibration_on_inconsistency: true,
+            restart_replay_horizon: 20.0,
         }
     }
 }
@@ -165,6 +171,12 @@ impl SmootherConfig {
             ("initial_state_sigma.b_a", self.initial_state_sigma.b_a),
             ("initial_state_sigma.p", self.initial_state_sigma.p),
         ];
+        let horizon = self.restart_replay_horizon;
+        if !(horizon.is_finite() && horizon >= 0.0) {
+            return Err(format!(
+                "smoother restart_replay_horizon must be zero or positive, got {horizon}"
+            ));
+        }
         for (name, value) in positive {
             if !(value.is_finite() && value > 0.0) {
                 return Err(format!("smoother {name} must be positive, got {value}"));
@@ -213,5 +225,22 @@ mod tests {
         };
         let error = bounded.validate().unwrap_err();
         assert!(error.contains("monitor.protect"), "{error}");
+    }
+
+    #[test]
+    fn a_negative_or_non_finite_replay_horizon_is_refused() {
+        for horizon in [-1.0, f64::NAN, f64::INFINITY] {
+            let config = SmootherConfig {
+                restart_replay_horizon: horizon,
+                ..SmootherConfig::default()
+            };
+            let error = config.validate().unwrap_err();
+            assert!(error.contains("restart_replay_horizon"), "{error}");
+        }
+        let off = SmootherConfig {
+            restart_replay_horizon: 0.0,
+            ..SmootherConfig::default()
+        };
+        assert!(off.validate().is_ok());
     }
 }

@@ -15,6 +15,7 @@
 //! - [`inspection`]: spectrum, rank, nullspace and marginal information of the window;
 //! - `protection`: the information monitor and the step that holds weak calibration directions;
 //! - `recovery`: the calibration's restarts after an inconsistency report;
+//! - `replay`: a restart while the calibration converges re-runs the frames since the first one;
 //! - `stream`: [`SmootherStream`], the smoother fed one measurement at a time with bounded buffers.
 
 mod bounded;
@@ -32,6 +33,7 @@ mod normal_equations;
 mod prior;
 mod protection;
 mod recovery;
+mod replay;
 mod run;
 mod smoother;
 mod solver;

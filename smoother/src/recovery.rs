@@ -16,6 +16,11 @@
 //! at 20 s ended where the clean run restarted at 20 s ends (8.9 against 8.0 mm, -0.58 against
 //! -0.63 ms, 0.015 against 0.013 deg).
 //!
+//! What a restart discards is re-gained, early in the run, by the replay
+//! ([`crate::replay`], `restart_replay_horizon`): a restart within the horizon re-runs the
+//! smoother from its start at the current estimate, so that the data before the restart count
+//! again, linearized anew.
+//!
 //! So after a restart the calibration keeps restarting while it converges, by the rule shared
 //! with the MSCKF, [`vicalib_shared::restart::Recovery`]: the solve after a restart gives the
 //! reference, the estimate and its marginal covariance (the window's data and the restart prior;

@@ -12,6 +12,7 @@ use crate::marginalization::marginalize_oldest;
 use crate::normal_equations::{linearize, Context, FeatureSet, NormalEquations, Scope};
 use crate::prior::{calibration_information, Prior};
 use crate::protection::{window_flags, HeldBasis};
+use crate::replay::Replay;
 use crate::solver::{fixed_indices, hold_fixed, solve, SolveReport};
 use crate::window::{GlobalPoseLink, Keyframe, Window, KEYFRAME_DIM};
 use crate::SmootherError;
@@ -81,13 +82,13 @@ const MIN_KEYFRAME_GAP: f64 = 1e-4;
 /// is fed ([`crate::SmootherStream`], which owns and prunes them).
 #[derive(Clone, Debug)]
 pub struct Smoother<'a> {
-    config: SmootherConfig,
-    initial: CalibrationPrior,
+    pub(crate) config: SmootherConfig,
+    pub(crate) initial: CalibrationPrior,
     /// The IMU samples (all of a dataset's, or a stream's buffer).
     pub(crate) imu: Cow<'a, [ImuSample]>,
     pub(crate) global_poses: Cow<'a, [GlobalPose]>,
     /// Ground truth for the first keyframe's state ([`initial_state`]).
-    truth: Cow<'a, [GroundTruth]>,
+    pub(crate) truth: Cow<'a, [GroundTruth]>,
     /// The context without its IMU samples ([`Smoother::context`] adds them).
     pub(crate) base: Context<'static>,
     pub(crate) window: Option<Window>,
@@ -113,11 +114,16 @@ pub struct Smoother<'a> {
     /// or the first calibration restart).
     prior_dropped: Option<f64>,
     /// The calibration restarts (`restart_calibration_on_inconsistency`, [`crate::recovery`]).
-    recovery: Recovery,
+    pub(crate) recovery: Recovery,
     /// IMU times of the restarts.
     restarts: Vec<f64>,
     /// Frames whose features the gate tested (those the rejection check counts).
     tested_frames: usize,
+    /// The smoother as it started and the frames since, while within `restart_replay_horizon`
+    /// of the start ([`crate::replay`]).
+    pub(crate) replay: Option<Replay<'a>>,
+    /// Whether a restart in the current step asked for a replay at its end.
+    replay_requested: bool,
 }
 
 impl<'a> Smoother<'a> {
@@ -140,7 +146,7 @@ impl<'a> Smoother<'a> {
         (imu, global_poses, truth): Measurements<'a>,
     ) -> Result<Self, SmootherError> {
         config.validate().map_err(SmootherError::Config)?;
-        Ok(Self {
+        let mut smoother = Self {
             config: config.clone(),
             initial: sensor.calibration_initial,
             imu,
@@ -173,7 +179,13 @@ impl<'a> Smoother<'a> {
             recovery: Recovery::Idle,
             restarts: Vec::new(),
             tested_frames: 0,
-        })
+            replay: None,
+            replay_requested: false,
+        };
+        if config.restart_replay_horizon > 0.0 {
+            smoother.replay = Some(Replay::new(&smoother));
+        }
+        Ok(smoother)
     }
 
     /// The context of the factors: the IMU samples with [`Smoother::base`].
@@ -207,6 +219,11 @@ impl<'a> Smoother<'a> {
         let id = self.next_keyframe;
         match &mut self.window {
             None => {
+                // Ground truth, when given, starts the state: no keyframe before its first sample
+                // (a replay at a larger `t_d` places the first frames earlier, `replay.rs`).
+                if self.truth.first().is_some_and(|g| t < g.t) {
+                    return Ok(false);
+                }
                 let state = initial_state(&self.truth, imu, &self.base.noise, t)?;
                 let initial = &self.initial;
                 self.window = Some(Window {
@@ -337,6 +354,8 @@ impl<'a> Smoother<'a> {
         self.restarts.push(t);
         self.prior_dropped.get_or_insert(t);
         self.restart_prior();
+        let horizon = self.config.restart_replay_horizon;
+        self.replay_requested = self.replay.as_ref().is_some_and(|r| r.reaches(t, horizon));
         // A rewind must not return to a calibration from before the restart (the rejected one),
         // as in the filter's re-initialization.
         if let Some(monitor) = self.motion.as_mut() {
@@ -450,6 +469,7 @@ impl<'a> Smoother<'a> {
     /// One frame: add it, solve, take the estimate, marginalize. `None` for a skipped frame.
     pub fn step(&mut self, frame: &Frame) -> Result<Option<EstimateSample>, SmootherError> {
         if !self.add_frame(frame)? {
+            self.finish_replay(frame)?;
             return Ok(None);
         }
         self.solve()?;
@@ -466,7 +486,73 @@ impl<'a> Smoother<'a> {
             }
         }
         self.marginalize_if_full()?;
+        self.finish_replay(frame)?;
         Ok(estimate.map(|(sample, _)| sample))
+    }
+
+    /// At the end of a step: records the frame for a replay, and replays when a restart asked for
+    /// it; drops the replay's data once the newest keyframe is past the horizon ([`crate::replay`]).
+    /// The step's estimate stays the one the online run computed.
+    fn finish_replay(&mut self, frame: &Frame) -> Result<(), SmootherError> {
+        let current = self.calibration();
+        let newest = self.window.as_ref().and_then(|w| w.keyframes.last());
+        let until = newest.map(|k| k.t);
+        let first = self.window.as_ref().and_then(|w| w.keyframes.first());
+        let Some(replay) = self.replay.as_mut() else {
+            return Ok(());
+        };
+        if let Some(first) = first {
+            replay.anchor(first.t);
+        }
+        replay.push_frame(frame);
+        let requested = std::mem::take(&mut self.replay_requested);
+        if let (true, Some(current), Some(until)) = (requested, current, until) {
+            let replayed = replay.run(current, until)?;
+            self.imu = replay.imu();
+            self.adopt(replayed);
+        }
+        let horizon = self.config.restart_replay_horizon;
+        let newest = self.window.as_ref().and_then(|w| w.keyframes.last());
+        let past = newest.is_some_and(|k| {
+            self.replay
+                .as_ref()
+                .is_some_and(|r| !r.reaches(k.t, horizon))
+        });
+        if past {
+            self.replay = None;
+        }
+        Ok(())
+    }
+
+    /// Takes the estimation state of a replay ([`crate::replay`]): the window with its prior, the
+    /// global poses it was replayed over, and the last solve (the IMU samples are the replay's
+    /// whole buffer, which covers the replayed window). The reports, counts, flags and the motion
+    /// classifier stay the online run's, and the convergence rule takes its next reference from
+    /// the next solve.
+    fn adopt(&mut self, replayed: Smoother<'a>) {
+        self.window = replayed.window;
+        self.global_poses = replayed.global_poses;
+        self.next_global = replayed.next_global;
+        self.next_keyframe = replayed.next_keyframe;
+        self.last = replayed.last;
+        self.last_joint_covariance = replayed.last_joint_covariance;
+        self.current = replayed.current;
+    }
+
+    /// Appends IMU samples fed to a stream, to the snapshot's buffer too.
+    pub(crate) fn extend_imu(&mut self, samples: &mut Vec<ImuSample>) {
+        if let Some(replay) = self.replay.as_mut() {
+            replay.extend_imu(samples);
+        }
+        self.imu.to_mut().append(samples);
+    }
+
+    /// Adds a global pose fed to a stream, to the snapshot's too.
+    pub(crate) fn push_global_pose(&mut self, pose: GlobalPose) {
+        if let Some(replay) = self.replay.as_mut() {
+            replay.push_global_pose(pose);
+        }
+        self.global_poses.to_mut().push(pose);
     }
 
     /// The current calibration estimate (`None` before the first keyframe).

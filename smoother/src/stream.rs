@@ -42,6 +42,10 @@ pub struct StreamSizes {
     pub features: usize,
     /// Estimates not yet taken ([`SmootherStream::take_estimates`]).
     pub estimates: usize,
+    /// Frames and IMU samples held for a replay after a restart, during the first
+    /// `restart_replay_horizon` seconds (`replay.rs`); zero after it.
+    pub replay_frames: usize,
+    pub replay_imu: usize,
 }
 
 /// A [`Smoother`] over the measurements it is fed (module docs).
@@ -94,7 +98,7 @@ impl SmootherStream {
 
     /// Adds a global pose (in time order, before the frames after it are stepped).
     pub fn feed_global_pose(&mut self, pose: GlobalPose) {
-        self.smoother.global_poses.to_mut().push(pose);
+        self.smoother.push_global_pose(pose);
     }
 
     /// The end of the data: the screen's held samples are released and every waiting frame is
@@ -125,6 +129,7 @@ impl SmootherStream {
     /// How much the stream holds.
     pub fn sizes(&self) -> StreamSizes {
         let window = self.smoother.window.as_ref();
+        let replay = self.smoother.replay.as_ref().map(|r| r.sizes());
         StreamSizes {
             imu: self.smoother.imu.len(),
             frames: self.frames.len(),
@@ -132,12 +137,14 @@ impl SmootherStream {
             keyframes: window.map_or(0, |w| w.keyframes.len()),
             features: window.map_or(0, |w| w.features.len()),
             estimates: self.estimates.len(),
+            replay_frames: replay.map_or(0, |(frames, _)| frames),
+            replay_imu: replay.map_or(0, |(_, imu)| imu),
         }
     }
 
     /// Moves the released samples into the smoother's buffer.
     fn keep_released(&mut self) {
-        self.smoother.imu.to_mut().append(&mut self.released);
+        self.smoother.extend_imu(&mut self.released);
     }
 
     /// Steps the waiting frames whose IMU time the buffer has passed (all of them at the `end`).

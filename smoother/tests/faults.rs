@@ -191,12 +191,13 @@ fn saturated_and_frozen_samples_are_dropped_and_bridged() {
 
 /// With the gate, the smoother reports the prior 10 sigma off and restarts the calibration there,
 /// and again while it converges (`restart_calibration_on_inconsistency`, `recovery.rs`); the
-/// restarts stop within the first half of the run. It ends within the clean bounds in rotation and
-/// `t_d`, not in translation: 0.036 deg, 7.4 mm, 0.27 ms on this seed
-/// (`print_the_final_errors_of_each_handling`), so translation is asserted within 2x its bound.
-/// With the initial prior only removed it ended 0.097 deg, 11.4 mm, 1.0 ms, which fails this in
-/// all three. (That data without a fault raise no report, the gap and outlier tests with the gate
-/// assert.)
+/// restarts, early in the run, replay it from its start at the current estimate
+/// (`restart_replay_horizon`, `replay.rs`), so no data are lost to them and the run ends within the
+/// clean bounds: 0.030 deg, 2.2 mm, 0.02 ms on this seed after 2 restarts
+/// (`print_the_final_errors_of_each_handling`). Without the replay (horizon 0) the restarts went on
+/// to 12.3 s and it ended 7.4 mm off, beyond the bound; with the initial prior only removed 0.097
+/// deg, 11.4 mm, 1.0 ms. (That data without a fault raise no report, the gap and outlier tests
+/// with the gate assert.)
 #[test]
 fn a_calibration_prior_far_outside_its_sigma_is_reported_restarted_and_converges() {
     let data = random_with_faults(FaultConfig {
@@ -210,12 +211,15 @@ fn a_calibration_prior_far_outside_its_sigma_is_reported_restarted_and_converges
     assert_eq!(report.prior_dropped, Some(first.t));
     let restarts = &report.calibration_restarts;
     assert_eq!(restarts.first(), Some(&first.t));
-    assert!(
-        restarts.len() > 1 && restarts.last().is_some_and(|t| t - t0 < 20.0),
-        "{restarts:?}"
-    );
-    let (rotation, translation, time) = CLEAN_BOUNDS;
-    f.within((rotation, 2.0 * translation, time)).unwrap();
+    let horizon = gated().restart_replay_horizon;
+    assert!(restarts.iter().all(|t| t - t0 < horizon), "{restarts:?}");
+    f.within(CLEAN_BOUNDS).unwrap();
+    let plain = SmootherConfig {
+        restart_replay_horizon: 0.0,
+        ..gated()
+    };
+    let (without, _) = final_errors(&data, &plain);
+    assert!(without.within(CLEAN_BOUNDS).is_err(), "{without:?}");
 }
 
 /// The numbers quoted above and in docs/RELIABILITY.md ("Sensor faults"): the final calibration
@@ -258,6 +262,14 @@ fn print_the_final_errors_of_each_handling() {
             SmootherConfig::default(),
         ),
         ("prior 10 sigma off, gate", &prior, gated()),
+        (
+            "prior 10 sigma off, gate, no replay",
+            &prior,
+            SmootherConfig {
+                restart_replay_horizon: 0.0,
+                ..gated()
+            },
+        ),
         (
             "prior 10 sigma off, gate, initial prior removed only",
             &prior,
@@ -358,11 +370,13 @@ fn print_the_convergence_after_a_wrong_prior_is_reported() {
 /// Both faults: the prior 10 sigma off (restarted from the first report) and, once the smoother
 /// has converged, the outlier burst of the test above from 20 s, with the gate alone. After a
 /// restart every report restarts and the restart rule watches to the end (`recovery.rs`), so the
-/// burst restarts the calibration again: measured (seed 1, 40 s) 10 restarts before the burst
-/// (the last at 12.3 s) and 14 within it (20.4 to 27.4 s; reports at 2.2, 22.2 and 25.0 s), ending
-/// 0.067 deg, 29.6 mm, 0.29 ms off. So the restarts during a burst cost accuracy but do not run
-/// away, as they did when a burst's first report restarted a calibration that had not been
-/// rejected (32.5 deg, 40 m). Asserted: the outlier test's bound, and that the burst did restart.
+/// burst restarts the calibration again, past the replay's horizon (20 s), so plainly: measured
+/// (seed 1, 40 s) 2 restarts before the burst (2.2 and 2.5 s, replayed) and 16 within and after it
+/// (20.4 to 30.6 s; reports at 2.2, 22.5 and 25.0 s), ending 0.078 deg, 22.1 mm, 0.50 ms off
+/// (without the replay: 10 restarts before the burst, 14 within it, 0.067 deg, 29.6 mm, 0.29 ms).
+/// So the restarts during a burst cost accuracy but do not run away, as they did when a burst's
+/// first report restarted a calibration that had not been rejected (32.5 deg, 40 m). Asserted: the
+/// outlier test's bound, and that the burst did restart.
 #[test]
 fn a_wrong_prior_then_an_outlier_burst_restarts_within_the_burst_and_does_not_run_away() {
     let data = random_with_faults(FaultConfig {

@@ -15,7 +15,9 @@
 //! - `saturated`: the IMU clipped from 1 s on at the 99.8th percentile of that seed's clean
 //!   readings (per sensor, over all components), the MSCKF given that range;
 //! - the smoother on `prior` with the feature gate of its test (`feature_gate = 2.33`; it restarts
-//!   its calibration at the report and while it converges, `restart_calibration_on_inconsistency`);
+//!   its calibration at the report and while it converges, `restart_calibration_on_inconsistency`,
+//!   and replays the run from its start at each restart within `restart_replay_horizon`), and the
+//!   same without the replay (`restart_replay_horizon = 0`);
 //! - both estimators without a fault, for the seed's own clean errors.
 //!
 //! It prints a Markdown table, a row per seed and a column per case: the final calibration
@@ -188,12 +190,16 @@ fn msckf(case: &'static str, data: &Dataset, config: &MsckfConfig) -> Outcome {
     }
 }
 
-/// The smoother with the feature gate over `data`.
-fn smoother(case: &'static str, data: &Dataset) -> Outcome {
-    let config = SmootherConfig {
+/// The smoother with the feature gate over `data`, replaying its restarts for the default
+/// horizon or, with `replay` false, not at all (`restart_replay_horizon = 0`).
+fn smoother(case: &'static str, data: &Dataset, replay: bool) -> Outcome {
+    let mut config = SmootherConfig {
         feature_gate: Some(SMOOTHER_GATE),
         ..SmootherConfig::default()
     };
+    if !replay {
+        config.restart_replay_horizon = 0.0;
+    }
     let (error, p_sigma, reports, restarts) = match run_smoother_detailed(data, &config) {
         Ok(run) => (
             final_errors(data, &run.history),
@@ -258,8 +264,13 @@ fn seed_outcomes(seed: u64, duration: f64) -> (Vec<Outcome>, String) {
         ),
         msckf("MSCKF, prior 10 sigma off, no reaction", &prior, &off),
         msckf("MSCKF, saturated IMU", &saturated_data, &saturated_config),
-        smoother("smoother (gate), no fault", &clean),
-        smoother("smoother (gate), prior 10 sigma off", &prior),
+        smoother("smoother (gate), no fault", &clean, true),
+        smoother("smoother (gate), prior 10 sigma off", &prior, true),
+        smoother(
+            "smoother (gate), prior 10 sigma off, no replay",
+            &prior,
+            false,
+        ),
     ];
     (cases, initializer_windows(&clean))
 }
