@@ -136,6 +136,9 @@ pub struct Msckf {
     recovery: Recovery,
     /// IMU times of those restarts.
     restarts: Vec<f64>,
+    /// Whether the MSCKF updates are iterated (`reinitialization.relinearize_updates`, from the
+    /// first calibration restart on).
+    relinearizing: bool,
     /// The error that stopped the filter.
     stopped: Option<FilterError>,
 }
@@ -221,6 +224,7 @@ impl Msckf {
             reinitializations: Vec::new(),
             recovery: Recovery::Idle,
             restarts: Vec::new(),
+            relinearizing: false,
             stopped: None,
         })
     }
@@ -481,9 +485,10 @@ impl Msckf {
             .iter()
             .chain(reaching.iter())
             .map(|(_, track)| track.as_slice());
-        let (stats, change) = self
-            .updater
-            .update(state, used, &self.sensor, held.as_ref())?;
+        let iterate = self.relinearizing;
+        let (stats, change) =
+            self.updater
+                .update(state, used, &self.sensor, held.as_ref(), iterate)?;
         let total = &mut self.stats.features;
         total.used += stats.used;
         total.too_short += stats.too_short;
@@ -605,6 +610,7 @@ impl Msckf {
         let blocks = self.config.estimated_blocks();
         let on = [blocks.rotation, blocks.translation, blocks.time_offset];
         restart_calibration(state, calibration, sigmas, on);
+        self.relinearizing |= settings.relinearize_updates;
         if let Some(monitor) = self.monitor.as_mut() {
             monitor.forget_calibration_history();
         }

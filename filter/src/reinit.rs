@@ -63,9 +63,20 @@ pub struct ReinitializationConfig {
     pub sigma_t_d: Option<f64>,
     /// After a re-initialization, restart the calibration again at its current values whenever
     /// the estimate leaves the 99.9% region of the first update after the restart (module docs,
-    /// `vicalib_shared::restart::Recovery`). Default off (measured on 40 seeds: better counts
-    /// within the clean bounds but worse on some seeds, and a divergence; docs/RELIABILITY.md).
+    /// `vicalib_shared::restart::Recovery`). Default off, by the criterion fixed before the
+    /// measurement (default on only if no test data diverge, at least as many of the 40
+    /// `fault-seeds` runs end within the clean bounds as without it, and none ends worse than no
+    /// reaction): with `relinearize_updates` it gives 16 of 40 against 17; with plain updates 20,
+    /// but it diverged on the `t_d`-low test data (docs/RELIABILITY.md).
     pub restart_while_converging: bool,
+    /// From the first calibration restart on, iterate every MSCKF update once, linearized again
+    /// at its result (one Gauss-Newton step of the iterated EKF, `crate::update_msckf`): the
+    /// calibration then starts far from the optimum at the restart sigmas, where the plain
+    /// update's linearization error moved the IMU state. A run without a restart is unchanged.
+    /// Default on, by the same criterion as `restart_while_converging`: no test data diverge, 17
+    /// of the 40 `fault-seeds` runs within the clean bounds against 16 with plain updates, and no
+    /// seed worse than no reaction (with plain updates seed 3003 diverges; docs/RELIABILITY.md).
+    pub relinearize_updates: bool,
 }
 
 impl Default for ReinitializationConfig {
@@ -77,6 +88,7 @@ impl Default for ReinitializationConfig {
             sigma_p: Some(RESTART_SIGMAS.1),
             sigma_t_d: Some(RESTART_SIGMAS.2),
             restart_while_converging: false,
+            relinearize_updates: true,
         }
     }
 }

@@ -17,7 +17,7 @@ use std::collections::VecDeque;
 use vicalib_shared::estimate::{
     CalibrationCovariance, EstimateSample, JointCovariance, PoseCovariance,
 };
-use vicalib_shared::geometry::{perturb, Vec3};
+use vicalib_shared::geometry::{perturb, rotation_error, Vec3};
 use vicalib_shared::sensors::{ImuPose, PoseAtMeasurement};
 use vicalib_shared::state::{index, Calibration, ImuState};
 
@@ -128,6 +128,34 @@ impl FilterState {
         }
     }
 
+    /// The error `self [-] from` (state layout, MODEL.md's conventions): the `dx` with
+    /// `from.correct(dx) == self`. Both states hold the same clones.
+    pub fn difference(&self, from: &FilterState) -> DVector<f64> {
+        debug_assert!(self
+            .clones
+            .iter()
+            .map(|c| c.frame)
+            .eq(from.clones.iter().map(|c| c.frame)));
+        let mut d = DVector::zeros(self.dim());
+        let mut put = |o: usize, v: Vec3| d.rows_mut(o, 3).copy_from(&v);
+        let (a, b) = (&self.imu, &from.imu);
+        put(index::THETA, rotation_error(&a.r_ig, &b.r_ig));
+        put(index::BG, a.b_g - b.b_g);
+        put(index::V, a.v_gi - b.v_gi);
+        put(index::BA, a.b_a - b.b_a);
+        put(index::P, a.p_gi - b.p_gi);
+        let (a, b) = (&self.calibration, &from.calibration);
+        put(index::THETA_C, rotation_error(&a.r_ci, &b.r_ci));
+        put(index::P_CI, a.p_ci - b.p_ci);
+        for (k, (a, b)) in self.clones.iter().zip(&from.clones).enumerate() {
+            let o = Self::clone_offset(k);
+            put(o, rotation_error(&a.pose.r_ig, &b.pose.r_ig));
+            put(o + 3, a.pose.p_gi - b.pose.p_gi);
+        }
+        d[index::TD] = self.calibration.t_d - from.calibration.t_d;
+        d
+    }
+
     /// The estimate as reported: IMU pose and calibration with their covariance blocks.
     pub fn sample(&self, stamp: f64) -> EstimateSample {
         let p = &self.covariance;
@@ -223,6 +251,7 @@ mod tests {
         assert!((rotation_error(&c.pose.r_ig, &pose.r_ig) - d(22)).norm() < 1e-12);
         assert!((c.pose.p_gi - pose.p_gi - d(25)).norm() < 1e-15);
         assert_eq!(c.first_estimate, pose);
+        assert!((s.difference(&before) - dx).norm() < 1e-12);
     }
 
     #[test]

@@ -17,6 +17,17 @@
 //! The accepted rows are stacked on the columns `[theta_c, p_CI, t_d, clones]`; when they outnumber
 //! those columns, they are compressed by the QR factorization of `[H | r]` (whitened noise stays
 //! `N(0, I)` under an orthogonal transform), and the EKF update follows ([`update`]).
+//!
+//! Iterated (`iterate`, after a calibration restart: `reinitialization.relinearize_updates`): one
+//! Gauss-Newton step of the iterated EKF. From the update's result `x_1` the same features are
+//! triangulated again and their rows rebuilt there (`H_1`, `r_1 = z - h(x_1)`, ungated: the gate
+//! chose them at `x_0`), and the update is made again from the prior `x_0, P_0` with the residual
+//! `r_1 + H_1 (x_1 [-] x_0)`, so that it is linearized at the better estimate. With FEJ the clone
+//! columns keep their first-estimate Jacobians in both passes, so what is re-linearized is the
+//! feature (re-triangulated), the calibration columns and the residual. A feature that no longer
+//! triangulates at `x_1` keeps its rows at `x_0`. After a restart the
+//! calibration is far from the optimum at the restart sigmas, and the plain update's linearization
+//! error there moved the IMU state (docs/RELIABILITY.md, "Sensor faults").
 
 use crate::chi2::Chi2Table;
 use crate::config::TriangulationConfig;
@@ -89,29 +100,89 @@ impl MsckfUpdater {
     }
 
     /// Updates `state` with the given tracks (observations of frames that are not clones any more
-    /// are ignored), holding the calibration along the columns of `held` ([`crate::protection`]).
-    /// Returns the calibration covariance around the update, `None` when no row was used.
+    /// are ignored), holding the calibration along the columns of `held` ([`crate::protection`]);
+    /// with `iterate`, once more linearized at the result (module docs). Returns the calibration
+    /// covariance around the update, `None` when no row was used.
     pub fn update<'a>(
         &mut self,
         state: &mut FilterState,
         tracks: impl IntoIterator<Item = &'a [TrackObservation]>,
         sensor: &Sensor,
         held: Option<&DMatrix<f64>>,
+        iterate: bool,
     ) -> Result<(UpdateStats, Option<CalibrationChange>), FilterError> {
         let mut stats = UpdateStats::default();
         let width = state.dim() - FIRST_COLUMN;
         self.stacked.clear();
+        let mut used = Vec::new();
         for track in tracks {
-            match self.feature_rows(state, track, sensor, width) {
-                Outcome::Used => stats.used += 1,
+            match self.feature_rows(state, track, sensor, width, true) {
+                Outcome::Used => {
+                    stats.used += 1;
+                    used.push(track);
+                }
                 Outcome::TooShort => stats.too_short += 1,
                 Outcome::NotTriangulated => stats.not_triangulated += 1,
                 Outcome::Gated => stats.gated += 1,
             }
         }
+        let Some((h, r)) = self.compressed(width) else {
+            return Ok((stats, None));
+        };
+        stats.rows = h.nrows();
+        let prior = iterate.then(|| state.clone());
+        let change = update(state, FIRST_COLUMN, &h, &r, "MSCKF update", held)?;
+        let Some(prior) = prior else {
+            return Ok((stats, Some(change)));
+        };
+        self.relinearized_rows(&prior, state, &used, sensor, width);
+        let Some((h, r)) = self.compressed(width) else {
+            return Ok((stats, Some(change)));
+        };
+        stats.rows = h.nrows();
+        *state = prior;
+        let change = update(state, FIRST_COLUMN, &h, &r, "MSCKF update", held)?;
+        Ok((stats, Some(change)))
+    }
+
+    /// The rows of the iterated update (module docs) in `stacked`: each feature's rebuilt at `at`,
+    /// its residual corrected by `H_1 (at [-] prior)`; a feature that no longer triangulates there
+    /// keeps its rows at `prior` (linearized at `x_0`, they need no correction).
+    fn relinearized_rows(
+        &mut self,
+        prior: &FilterState,
+        at: &FilterState,
+        used: &[&[TrackObservation]],
+        sensor: &Sensor,
+        width: usize,
+    ) {
+        let moved = at.difference(prior);
+        let moved = moved.rows(FIRST_COLUMN, width);
+        let stride = width + 1;
+        self.stacked.clear();
+        for track in used {
+            let start = self.stacked.len();
+            if self.feature_rows(at, track, sensor, width, false) != Outcome::Used {
+                self.feature_rows(prior, track, sensor, width, false);
+                continue;
+            }
+            for row in self.stacked[start..].chunks_exact_mut(stride) {
+                let correction: f64 = row[..width]
+                    .iter()
+                    .zip(moved.iter())
+                    .map(|(h, d)| h * d)
+                    .sum();
+                row[width] += correction;
+            }
+        }
+    }
+
+    /// The stacked rows as `(H, r)`, compressed by QR when they outnumber the columns; `None`
+    /// without rows.
+    fn compressed(&self, width: usize) -> Option<(DMatrix<f64>, DVector<f64>)> {
         let rows = self.stacked.len() / (width + 1);
         if rows == 0 {
-            return Ok((stats, None));
+            return None;
         }
         let mut hr = DMatrix::from_row_slice(rows, width + 1, &self.stacked);
         if rows > width {
@@ -120,20 +191,20 @@ impl MsckfUpdater {
                 .rows(0, width)
                 .into_owned();
         }
-        stats.rows = hr.nrows();
         let h = hr.columns(0, width).into_owned();
         let r = DVector::from_column_slice(hr.column(width).as_slice());
-        let change = update(state, FIRST_COLUMN, &h, &r, "MSCKF update", held)?;
-        Ok((stats, Some(change)))
+        Some((h, r))
     }
 
-    /// Builds, projects and gates the rows of one feature, appending them to `stacked`.
+    /// Builds and projects the rows of one feature and, with `gate`, gates them; appends them to
+    /// `stacked`.
     fn feature_rows(
         &mut self,
         state: &FilterState,
         track: &[TrackObservation],
         sensor: &Sensor,
         width: usize,
+        gate: bool,
     ) -> Outcome {
         self.views.clear();
         self.clone_index.clear();
@@ -191,14 +262,16 @@ impl MsckfUpdater {
         }
         // The innovation covariance before the projection, from the sparse H_x, then the projection.
         let innovation = &mut self.gate;
-        innovation.unprojected(state, &block, &self.clone_index, dim);
+        if gate {
+            innovation.unprojected(state, &block, &self.clone_index, dim);
+        }
         householder_on_first_columns(&mut block, FEATURE_COLS, &mut self.reflectors);
         let projected = block.view(
             (FEATURE_COLS, FEATURE_COLS),
             (rows - FEATURE_COLS, cols - FEATURE_COLS),
         );
         let residual = projected.column(projected.ncols() - 1);
-        if !innovation.passes(&self.reflectors, &residual, &self.chi2) {
+        if gate && !innovation.passes(&self.reflectors, &residual, &self.chi2) {
             return Outcome::Gated;
         }
         // Scatter into the update columns: extrinsics, t_d (no column), then each observing clone.
@@ -357,6 +430,7 @@ impl Reflectors {
     }
 }
 
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Outcome {
     Used,
     TooShort,

@@ -213,7 +213,8 @@ fn a_frozen_imu_is_detected_dropped_and_bridged() {
 /// The prior 10 sigma off (40 deg, 0.87 m, 0.2 s) is reported within 3 s; each report
 /// re-initializes `R_CI` and `t_d` from the angular rates (the first, with too few rates yet,
 /// fails and is recorded), and the restarted calibration converges within the clean bounds, with
-/// `restart_while_converging` too (which restarts it again on this seed).
+/// the defaults (iterated updates after the restart) and with `restart_while_converging` too
+/// (which does not fire on this seed).
 #[test]
 fn a_calibration_prior_far_outside_its_sigma_is_reported_and_reinitialized() {
     let data = prior_10_sigma_off(DURATION);
@@ -236,25 +237,15 @@ fn a_calibration_prior_far_outside_its_sigma_is_reported_and_reinitialized() {
         detections.len()
     );
     f.within(CLEAN_BOUNDS).unwrap();
-    assert!(filter.calibration_restarts().is_empty());
-    // With `restart_while_converging` the calibration restarts again after the first report while
-    // it converges, and ends within the clean bounds too; on clean data it never restarts.
+    // With the restarts while converging it ends within the clean bounds too (the rule does not
+    // fire on this seed); on clean data nothing restarts.
     let mut converging = MsckfConfig::default();
     converging.reinitialization.restart_while_converging = true;
     let (mut filter, result) = run(&data, &converging);
     result.expect("the filter runs on");
-    let restarts = filter.calibration_restarts().to_vec();
-    let reinitialized = filter.reinitializations().to_vec();
-    assert!(
-        restarts.first().is_some_and(|&t| t > reinitialized[0].t),
-        "{restarts:?}, {reinitialized:?}"
-    );
-    let f = final_errors(&mut filter, &data);
-    eprintln!(
-        "restarting while converging: final calibration error {f:?}, restarts at {:?} s",
-        restarts.iter().map(|t| t - t0).collect::<Vec<_>>()
-    );
-    f.within(CLEAN_BOUNDS).unwrap();
+    final_errors(&mut filter, &data)
+        .within(CLEAN_BOUNDS)
+        .unwrap();
     let (filter, _) = run(
         &faulty_dataset(DURATION, FaultConfig::default()),
         &converging,
@@ -289,6 +280,35 @@ fn prior_with_t_d_low(duration: f64) -> Dataset {
     let guess = &mut data.sensor.calibration_initial.guess;
     guess.t_d = 2.0 * truth.t_d - guess.t_d;
     data
+}
+
+/// On the prior with `t_d` 0.2 s low, `restart_while_converging` restarts the calibration again
+/// after the re-initialization. With plain EKF updates after the restart that run diverged (5.2 m
+/// off at 20 s; `print_the_consistency_around_the_restarts`: the first full-window update,
+/// linearized at a calibration still far off, moved the IMU state out of its covariance); with
+/// the iterated updates (`relinearize_updates`, the default) it ends within 1 deg, 50 mm and 5 ms,
+/// a bound set before the iterated run was seen.
+#[test]
+fn iterated_updates_after_a_restart_keep_restart_while_converging_from_diverging() {
+    let data = prior_with_t_d_low(20.0);
+    let mut iterated = MsckfConfig::default();
+    iterated.reinitialization.restart_while_converging = true;
+    let mut plain = iterated.clone();
+    plain.reinitialization.relinearize_updates = false;
+    let (mut filter, result) = run(&data, &iterated);
+    result.expect("the filter runs on");
+    let reinitialized = filter.reinitializations().to_vec();
+    let restarts = filter.calibration_restarts().to_vec();
+    assert!(
+        restarts.first().is_some_and(|&t| t > reinitialized[0].t),
+        "{restarts:?}, {reinitialized:?}"
+    );
+    final_errors(&mut filter, &data)
+        .within((1.0, 0.05, 5e-3))
+        .unwrap();
+    let (mut filter, _) = run(&data, &plain);
+    let f = final_errors(&mut filter, &data);
+    assert!(f.translation_norm_m > 1.0, "{f:?}");
 }
 
 /// A re-initialization that raises `t_d` by more than a frame period (the prior's `t_d` 0.2 s
@@ -613,7 +633,10 @@ fn consistency(filter: &Msckf, data: &Dataset) -> [f64; 7] {
 /// largest IMU NEES of the run and the final errors. The last three cases start the filter on
 /// clean data at the truth moved `k` times the error of the first re-initialization of the
 /// `t_d`-low run, with the restart sigmas: the calibration NEES after the first updates grows
-/// with `k`, the linearization error of updates at a calibration that far off. About 2 s:
+/// with `k`, the linearization error of updates at a calibration that far off. These cases run
+/// with plain EKF updates (`relinearize_updates = false`, and `restart_while_converging` off where
+/// the name says "reaction only"); two more repeat the `t_d`-low run with the rule and seed 3003
+/// with the reaction alone (the defaults) with the iterated updates. About 3 s:
 /// `cargo test -p vicalib-filter --release --test faults print_the_consistency_around_the_restarts -- --ignored --nocapture`.
 #[test]
 #[ignore]
@@ -630,8 +653,15 @@ fn print_the_consistency_around_the_restarts() {
     })
     .unwrap();
     let t_d_low = prior_with_t_d_low(20.0);
-    let mut rule = MsckfConfig::default();
+    // The diagnosis is of the plain EKF updates; the iterated ones (the default) follow.
+    let mut default = MsckfConfig::default();
+    default.reinitialization.relinearize_updates = false;
+    default.reinitialization.restart_while_converging = false;
+    let mut rule = default.clone();
     rule.reinitialization.restart_while_converging = true;
+    let mut iterated = MsckfConfig::default();
+    iterated.reinitialization.restart_while_converging = true;
+    let iterated_once = MsckfConfig::default();
     let no_fej = MsckfConfig {
         fej: false,
         ..rule.clone()
@@ -652,7 +682,6 @@ fn print_the_consistency_around_the_restarts() {
         prior.guess.t_d = truth.t_d + k * (candidate.t_d - truth.t_d);
         data
     };
-    let default = MsckfConfig::default();
     let cases = [
         ("t_d low, reaction only", &t_d_low, &default, (2.0, 10.0)),
         (
@@ -672,6 +701,18 @@ fn print_the_consistency_around_the_restarts() {
             "seed 3003, restart while converging",
             &seed_3003,
             &rule,
+            (2.0, 5.0),
+        ),
+        (
+            "t_d low, restart while converging, iterated updates",
+            &t_d_low,
+            &iterated,
+            (2.0, 10.0),
+        ),
+        (
+            "seed 3003, reaction only, iterated updates",
+            &seed_3003,
+            &iterated_once,
             (2.0, 5.0),
         ),
         (

@@ -66,10 +66,10 @@ pub struct SmootherConfig {
     /// Default on: it removes the bias that information left (docs/RELIABILITY.md) and changes
     /// nothing without a report.
     pub restart_calibration_on_inconsistency: bool,
-    /// How long (s of IMU time) after the first restart of a chain a later restart re-runs the
-    /// frames since then from the current calibration instead of discarding them
-    /// (`smoother/src/replay.rs`); 0: never. It bounds the frames and IMU samples held for it.
-    /// Default 20.
+    /// For how long (s of IMU time from the first sample) a calibration restart re-runs the
+    /// smoother from its start, at the current estimate with the restart sigmas, instead of only
+    /// discarding the calibration information (`smoother/src/replay.rs`); 0: never. It bounds the
+    /// frames and IMU samples held for it. Default 20.
     pub restart_replay_horizon: f64,
 }
 

@@ -15,7 +15,8 @@
 //! - [`inspection`]: spectrum, rank, nullspace and marginal information of the window;
 //! - `protection`: the information monitor and the step that holds weak calibration directions;
 //! - `recovery`: the calibration's restarts after an inconsistency report;
-//! - `replay`: a restart while the calibration converges re-runs the frames since the first one;
+//! - `replay`: a restart early in the run re-runs the smoother from its start at the current
+//!   estimate;
 //! - `stream`: [`SmootherStream`], the smoother fed one measurement at a time with bounded buffers.
 
 mod bounded;

@@ -25,8 +25,13 @@
 //! and 2.4 mm off (docs/RELIABILITY.md, "Sensor faults").
 //!
 //! The replay steps the frames over the IMU samples the online step had (up to the first after
-//! its keyframe's time), as a stream would: a frame the replay's `t_d` places after them is
-//! skipped there (its data are in the online window anyway until it is marginalized).
+//! its keyframe's time), as a stream would. A frame the replay's `t_d` places after them (when the
+//! replay lowers `t_d` by more than the IMU's lead) is skipped there and so is missing from the
+//! adopted window: its observations are lost, and the next keyframe's IMU factor spans the gap.
+//! At most the frames within that change of `t_d` before the restart are lost this way.
+//!
+//! A replay that fails (a singular window, say) leaves the plain restart in place. Only
+//! [`Smoother::step`] replays.
 //!
 //! The replay makes no reaction of its own (no restart, no prior removal, no convergence test):
 //! the online smoother's rule judges its result as it judges any restart's, from the next solve
@@ -60,6 +65,7 @@ impl<'a> Replay<'a> {
     pub(crate) fn new(smoother: &Smoother<'a>) -> Self {
         let mut start = smoother.clone();
         start.replay = None;
+        start.replaying = true;
         start.config.restart_calibration_on_inconsistency = false;
         start.config.drop_prior_on_inconsistency = false;
         start.config.restart_replay_horizon = 0.0;
@@ -84,7 +90,8 @@ impl<'a> Replay<'a> {
         }
     }
 
-    /// Whether IMU time `t` is within `horizon` of the first IMU sample.
+    /// Whether IMU time `t` is within `horizon` of the first IMU sample (the frames' IMU times are
+    /// tested, so that the copy is dropped whether or not keyframes form).
     pub(crate) fn reaches(&self, t: f64, horizon: f64) -> bool {
         self.start.imu.first().is_none_or(|s| t - s.t <= horizon)
     }

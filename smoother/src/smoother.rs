@@ -124,6 +124,8 @@ pub struct Smoother<'a> {
     pub(crate) replay: Option<Replay<'a>>,
     /// Whether a restart in the current step asked for a replay at its end.
     replay_requested: bool,
+    /// Whether this is a replay's copy ([`crate::replay`]).
+    pub(crate) replaying: bool,
 }
 
 impl<'a> Smoother<'a> {
@@ -181,6 +183,7 @@ impl<'a> Smoother<'a> {
             tested_frames: 0,
             replay: None,
             replay_requested: false,
+            replaying: false,
         };
         if config.restart_replay_horizon > 0.0 {
             smoother.replay = Some(Replay::new(&smoother));
@@ -219,9 +222,9 @@ impl<'a> Smoother<'a> {
         let id = self.next_keyframe;
         match &mut self.window {
             None => {
-                // Ground truth, when given, starts the state: no keyframe before its first sample
-                // (a replay at a larger `t_d` places the first frames earlier, `replay.rs`).
-                if self.truth.first().is_some_and(|g| t < g.t) {
+                // A replay starts from the ground truth the online run started from: no keyframe
+                // before it (at a larger `t_d` the first frames come earlier, `replay.rs`).
+                if self.replaying && self.truth.first().is_some_and(|g| t < g.t) {
                     return Ok(false);
                 }
                 let state = initial_state(&self.truth, imu, &self.base.noise, t)?;
@@ -469,7 +472,7 @@ impl<'a> Smoother<'a> {
     /// One frame: add it, solve, take the estimate, marginalize. `None` for a skipped frame.
     pub fn step(&mut self, frame: &Frame) -> Result<Option<EstimateSample>, SmootherError> {
         if !self.add_frame(frame)? {
-            self.finish_replay(frame)?;
+            self.finish_replay(frame);
             return Ok(None);
         }
         self.solve()?;
@@ -486,20 +489,23 @@ impl<'a> Smoother<'a> {
             }
         }
         self.marginalize_if_full()?;
-        self.finish_replay(frame)?;
+        self.finish_replay(frame);
         Ok(estimate.map(|(sample, _)| sample))
     }
 
-    /// At the end of a step: records the frame for a replay, and replays when a restart asked for
-    /// it; drops the replay's data once the newest keyframe is past the horizon ([`crate::replay`]).
-    /// The step's estimate stays the one the online run computed.
-    fn finish_replay(&mut self, frame: &Frame) -> Result<(), SmootherError> {
+    /// At the end of a step (only [`Smoother::step`] replays; a caller of `add_frame` and `solve`
+    /// does not): records the frame for a replay, and replays when a restart asked for it; drops
+    /// the replay's data once the frame's IMU time is past the horizon ([`crate::replay`]). The
+    /// step's estimate stays the one the online run computed. A replay that fails (a singular
+    /// window, say) leaves the plain restart in place.
+    fn finish_replay(&mut self, frame: &Frame) {
         let current = self.calibration();
+        let t = self.imu_time(frame);
         let newest = self.window.as_ref().and_then(|w| w.keyframes.last());
         let until = newest.map(|k| k.t);
         let first = self.window.as_ref().and_then(|w| w.keyframes.first());
         let Some(replay) = self.replay.as_mut() else {
-            return Ok(());
+            return;
         };
         if let Some(first) = first {
             replay.anchor(first.t);
@@ -507,28 +513,24 @@ impl<'a> Smoother<'a> {
         replay.push_frame(frame);
         let requested = std::mem::take(&mut self.replay_requested);
         if let (true, Some(current), Some(until)) = (requested, current, until) {
-            let replayed = replay.run(current, until)?;
-            self.imu = replay.imu();
-            self.adopt(replayed);
+            if let Ok(replayed) = replay.run(current, until) {
+                self.imu = replay.imu();
+                self.adopt(replayed);
+            }
         }
         let horizon = self.config.restart_replay_horizon;
-        let newest = self.window.as_ref().and_then(|w| w.keyframes.last());
-        let past = newest.is_some_and(|k| {
-            self.replay
-                .as_ref()
-                .is_some_and(|r| !r.reaches(k.t, horizon))
-        });
-        if past {
+        if self.replay.as_ref().is_some_and(|r| !r.reaches(t, horizon)) {
             self.replay = None;
         }
-        Ok(())
     }
 
     /// Takes the estimation state of a replay ([`crate::replay`]): the window with its prior, the
     /// global poses it was replayed over, and the last solve (the IMU samples are the replay's
-    /// whole buffer, which covers the replayed window). The reports, counts, flags and the motion
-    /// classifier stay the online run's, and the convergence rule takes its next reference from
-    /// the next solve.
+    /// whole buffer, which covers the replayed window). The reports, counts, flags, the
+    /// information monitor's verdict (judged against the user's prior sigmas, the replay's
+    /// against the restart's) and the motion classifier stay the online run's; the convergence
+    /// rule takes its next reference from the next solve (a reference taken in this step, from
+    /// the window the replay replaced, is discarded).
     fn adopt(&mut self, replayed: Smoother<'a>) {
         self.window = replayed.window;
         self.global_poses = replayed.global_poses;
@@ -536,7 +538,7 @@ impl<'a> Smoother<'a> {
         self.next_keyframe = replayed.next_keyframe;
         self.last = replayed.last;
         self.last_joint_covariance = replayed.last_joint_covariance;
-        self.current = replayed.current;
+        self.recovery = Recovery::Restarted;
     }
 
     /// Appends IMU samples fed to a stream, to the snapshot's buffer too.

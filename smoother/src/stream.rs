@@ -1,5 +1,6 @@
 //! The smoother fed one measurement at a time, like the filter's `Msckf::feed_*`, holding only what
-//! the window needs, so that a run of any length takes bounded memory.
+//! the window needs (and, for the first `restart_replay_horizon` seconds, the replay's copy of the
+//! data, `replay.rs`), so that a run of any length takes bounded memory.
 //!
 //! - IMU samples pass the shared screen (`vicalib_shared::imu::ImuScreen`, the streaming form of
 //!   the `screen_all` of `run_smoother`), then enter the smoother's own buffer. The period of

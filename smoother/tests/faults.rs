@@ -193,7 +193,7 @@ fn saturated_and_frozen_samples_are_dropped_and_bridged() {
 /// and again while it converges (`restart_calibration_on_inconsistency`, `recovery.rs`); the
 /// restarts, early in the run, replay it from its start at the current estimate
 /// (`restart_replay_horizon`, `replay.rs`), so no data are lost to them and the run ends within the
-/// clean bounds: 0.030 deg, 2.2 mm, 0.02 ms on this seed after 2 restarts
+/// clean bounds: 0.038 deg, 3.5 mm, 0.16 ms on this seed after 1 restart, replayed
 /// (`print_the_final_errors_of_each_handling`). Without the replay (horizon 0) the restarts went on
 /// to 12.3 s and it ended 7.4 mm off, beyond the bound; with the initial prior only removed 0.097
 /// deg, 11.4 mm, 1.0 ms. (That data without a fault raise no report, the gap and outlier tests
@@ -371,9 +371,10 @@ fn print_the_convergence_after_a_wrong_prior_is_reported() {
 /// has converged, the outlier burst of the test above from 20 s, with the gate alone. After a
 /// restart every report restarts and the restart rule watches to the end (`recovery.rs`), so the
 /// burst restarts the calibration again, past the replay's horizon (20 s), so plainly: measured
-/// (seed 1, 40 s) 2 restarts before the burst (2.2 and 2.5 s, replayed) and 16 within and after it
-/// (20.4 to 30.6 s; reports at 2.2, 22.5 and 25.0 s), ending 0.078 deg, 22.1 mm, 0.50 ms off
-/// (without the replay: 10 restarts before the burst, 14 within it, 0.067 deg, 29.6 mm, 0.29 ms).
+/// (seed 1, 40 s; printed with `--nocapture`) 1 restart before the burst (2.2 s, replayed) and 15
+/// within it (20.4 to 26.8 s; reports at 2.2, 22.5 and 25.0 s), ending 0.050 deg, 17.5 mm, 0.20 ms
+/// off (without the replay: 10 restarts before the burst, 14 within it, 0.067 deg, 29.6 mm,
+/// 0.29 ms).
 /// So the restarts during a burst cost accuracy but do not run away, as they did when a burst's
 /// first report restarted a calibration that had not been rejected (32.5 deg, 40 m). Asserted: the
 /// outlier test's bound, and that the burst did restart.
@@ -389,7 +390,16 @@ fn a_wrong_prior_then_an_outlier_burst_restarts_within_the_burst_and_does_not_ru
         ..FaultConfig::default()
     });
     let (f, report) = final_errors(&data, &gated());
-    let burst = data.imu[0].t + 20.0;
+    let t0 = data.imu[0].t;
+    let since = |times: &mut dyn Iterator<Item = f64>| -> Vec<String> {
+        times.map(|t| format!("{:.1}", t - t0)).collect()
+    };
+    eprintln!(
+        "{f:?}; restarts at {:?} s, reports at {:?} s",
+        since(&mut report.calibration_restarts.iter().copied()),
+        since(&mut report.inconsistencies.iter().map(|d| d.t))
+    );
+    let burst = t0 + 20.0;
     assert!(
         report.calibration_restarts.iter().any(|t| *t > burst),
         "{report:?}"

@@ -10,8 +10,10 @@
 //! features a frame) with the fault settings of the tests, and the default estimator settings:
 //!
 //! - `prior`: the initial calibration 10 prior sigmas off (40 deg, 0.87 m, 0.2 s), the MSCKF with
-//!   `reinitialize_on_inconsistency` on (the default), on with `reinitialization.restart_while_converging`,
-//!   and off;
+//!   `reinitialize_on_inconsistency` on (the default, with `reinitialization.relinearize_updates`
+//!   on and `reinitialization.restart_while_converging` off), with the restarts while converging
+//!   too, without the iterated updates after a restart (plain EKF updates, the default before),
+//!   with plain updates and the restarts while converging, and with the reaction off;
 //! - `saturated`: the IMU clipped from 1 s on at the 99.8th percentile of that seed's clean
 //!   readings (per sensor, over all components), the MSCKF given that range;
 //! - the smoother on `prior` with the feature gate of its test (`feature_gate = 2.33`; it restarts
@@ -252,6 +254,10 @@ fn seed_outcomes(seed: u64, duration: f64) -> (Vec<Outcome>, String) {
     };
     let mut converging = MsckfConfig::default();
     converging.reinitialization.restart_while_converging = true;
+    let mut plain = MsckfConfig::default();
+    plain.reinitialization.relinearize_updates = false;
+    let mut plain_converging = converging.clone();
+    plain_converging.reinitialization.relinearize_updates = false;
     let clean = dataset(seed, duration, FaultConfig::default());
     let (saturated_data, saturated_config) = saturated(&clean, seed, duration);
     let cases = vec![
@@ -261,6 +267,12 @@ fn seed_outcomes(seed: u64, duration: f64) -> (Vec<Outcome>, String) {
             "MSCKF, prior 10 sigma off, restart while converging",
             &prior,
             &converging,
+        ),
+        msckf("MSCKF, prior 10 sigma off, plain updates", &prior, &plain),
+        msckf(
+            "MSCKF, prior 10 sigma off, plain updates, restart while converging",
+            &prior,
+            &plain_converging,
         ),
         msckf("MSCKF, prior 10 sigma off, no reaction", &prior, &off),
         msckf("MSCKF, saturated IMU", &saturated_data, &saturated_config),
