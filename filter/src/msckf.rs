@@ -33,7 +33,9 @@
 //!   angular rates of the last seconds and restarts the calibration (`crate::reinit`), recorded
 //!   in [`Msckf::reinitializations`]. With `reinitialization.restart_while_converging` the
 //!   calibration then keeps restarting while it converges (`crate::reinit`), recorded in
-//!   [`Msckf::calibration_restarts`].
+//!   [`Msckf::calibration_restarts`]. From the first restart on, with
+//!   `reinitialization.relinearize_updates` (the default), every feature update is iterated once
+//!   (`crate::update_msckf`), as the calibration is then far from the optimum.
 //! - After every frame the state must pass [`crate::health`]: a NaN, Inf or a covariance that is
 //!   not symmetric positive definite stops the filter with [`FilterError::Unhealthy`].
 //!

@@ -508,6 +508,108 @@ mod tests {
         s
     }
 
+    /// One update of a calibration 0.1 rad and 0.2 m off (sigmas 0.3 rad, 1 m) from noise-free
+    /// pixels of 40 features seen by 6 well-known clones: the plain update is linearized that far
+    /// off, the iterated one again at its result, so it lands nearer the truth.
+    #[test]
+    fn an_iterated_update_from_a_far_calibration_lands_nearer_the_truth() {
+        use crate::config::TriangulationConfig;
+        use crate::triangulation::Sensor;
+        use vicalib_shared::geometry::{exp_so3, rotation_error};
+        use vicalib_shared::sensors::{MeasurementKind, PinholeRadtan, PoseAtMeasurement};
+        let truth = Calibration {
+            r_ci: exp_so3(&Vec3::new(0.02, -0.01, 0.03)),
+            p_ci: Vec3::new(0.05, 0.02, -0.03),
+            t_d: 0.0,
+        };
+        let guess = Calibration {
+            r_ci: exp_so3(&Vec3::new(0.06, -0.05, 0.07)) * truth.r_ci,
+            p_ci: truth.p_ci + Vec3::new(0.12, -0.1, 0.12),
+            t_d: 0.0,
+        };
+        // Clones looking along +x of {G} (camera z), spread along y and z.
+        let r_gi = Rot3::from_matrix_unchecked(nalgebra::Matrix3::new(
+            0.0, 0.0, 1.0, -1.0, 0.0, 0.0, 0.0, -1.0, 0.0,
+        ));
+        let poses: Vec<ImuPose> = (0..6)
+            .map(|k| ImuPose {
+                r_ig: (r_gi * exp_so3(&Vec3::new(0.0, 0.02 * k as f64, -0.01 * k as f64)))
+                    .inverse(),
+                p_gi: Vec3::new(0.05 * k as f64, 0.3 * k as f64, 0.1 * (k % 3) as f64),
+            })
+            .collect();
+        let sensor = Sensor {
+            kind: MeasurementKind::Bearing,
+            camera: PinholeRadtan::default(),
+            sigma: nalgebra::Vector3::new(1.0, 1.0, 1.0),
+        };
+        let tracks: Vec<Vec<TrackObservation>> = (0..40)
+            .map(|j| {
+                let p_gf = Vec3::new(
+                    6.0 + (j % 5) as f64,
+                    -2.0 + 0.5 * (j % 8) as f64,
+                    -1.5 + 0.4 * (j / 5) as f64,
+                );
+                poses
+                    .iter()
+                    .enumerate()
+                    .map(|(k, pose)| {
+                        let at = PoseAtMeasurement {
+                            r_ig: pose.r_ig,
+                            p_gi: pose.p_gi,
+                            v_gi: Vec3::zeros(),
+                            w_i: Vec3::zeros(),
+                        };
+                        let m =
+                            feature_measurement(sensor.kind, &sensor.camera, &at, &truth, &p_gf);
+                        TrackObservation {
+                            frame: k as u64,
+                            z: m.expect("in front of the camera").observation.z,
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let imu = ImuState::at_rest(Rot3::identity(), Vec3::zeros());
+        let mut state = FilterState::new(0.0, imu, guess, DMatrix::identity(22, 22));
+        for (k, pose) in poses.iter().enumerate() {
+            state.clones.push_back(PoseClone::at_rest(k as u64, *pose));
+        }
+        let n = state.dim();
+        state.covariance = DMatrix::from_diagonal(&nalgebra::DVector::from_fn(n, |i, _| match i {
+            i if i < 15 => 1e-4,
+            15..=17 => 0.09,
+            18..=20 => 1.0,
+            21 => 0.0025,
+            _ => 1e-10,
+        }));
+        let error = |s: &FilterState| {
+            let c = &s.calibration;
+            (
+                rotation_error(&truth.r_ci, &c.r_ci).norm(),
+                (c.p_ci - truth.p_ci).norm(),
+            )
+        };
+        let mut updated = |iterate: bool| {
+            let mut s = state.clone();
+            let mut updater = MsckfUpdater::new(0.999, 6, 3, TriangulationConfig::default(), false);
+            let tracks = tracks.iter().map(|t| t.as_slice());
+            let (stats, change) = updater
+                .update(&mut s, tracks, &sensor, None, iterate)
+                .unwrap();
+            assert!(stats.used == 40 && change.is_some(), "{stats:?}");
+            error(&s)
+        };
+        let (start, plain, iterated) = (error(&state), updated(false), updated(true));
+        eprintln!(
+            "calibration error (rad, m): start {start:?}, plain {plain:?}, iterated {iterated:?}"
+        );
+        assert!(
+            iterated.0 < plain.0 && iterated.1 < plain.1,
+            "{plain:?} {iterated:?}"
+        );
+    }
+
     #[test]
     fn sparse_gate_covariance_equals_the_dense_projected_one() {
         let state = state_with(6);
