@@ -119,7 +119,9 @@ impl MsckfUpdater {
             match self.feature_rows(state, track, sensor, width, true) {
                 Outcome::Used => {
                     stats.used += 1;
-                    used.push(track);
+                    if iterate {
+                        used.push(track);
+                    }
                 }
                 Outcome::TooShort => stats.too_short += 1,
                 Outcome::NotTriangulated => stats.not_triangulated += 1,

@@ -541,7 +541,7 @@ impl<'a> Smoother<'a> {
         self.recovery = Recovery::Restarted;
     }
 
-    /// Appends IMU samples fed to a stream, to the snapshot's buffer too.
+    /// Appends IMU samples fed to a stream, to the replay copy's buffer too.
     pub(crate) fn extend_imu(&mut self, samples: &mut Vec<ImuSample>) {
         if let Some(replay) = self.replay.as_mut() {
             replay.extend_imu(samples);
@@ -549,7 +549,7 @@ impl<'a> Smoother<'a> {
         self.imu.to_mut().append(samples);
     }
 
-    /// Adds a global pose fed to a stream, to the snapshot's too.
+    /// Adds a global pose fed to a stream, to the replay copy's too.
     pub(crate) fn push_global_pose(&mut self, pose: GlobalPose) {
         if let Some(replay) = self.replay.as_mut() {
             replay.push_global_pose(pose);
