@@ -592,7 +592,7 @@ mod tests {
                 (c.p_ci - truth.p_ci).norm(),
             )
         };
-        let mut updated = |iterate: bool| {
+        let updated = |iterate: bool| {
             let mut s = state.clone();
             let mut updater = MsckfUpdater::new(0.999, 6, 3, TriangulationConfig::default(), false);
             let tracks = tracks.iter().map(|t| t.as_slice());
