@@ -77,24 +77,30 @@ impl Recovery {
                 false
             }
             Self::Watching(reference, reference_covariance) => {
-                let far =
-                    match distance_squared(calibration, reference, reference_covariance, estimated)
-                    {
-                        None => true,
-                        Some((_, 0)) => false,
-                        Some((d2, k)) => d2 > chi2_quantile(k, RESTART_QUANTILE),
-                    };
-                if far {
-                    *self = Self::Restarted;
+                match distance_squared(calibration, reference, reference_covariance, estimated) {
+                    // A reference that cannot be tested is no reference: this estimate becomes
+                    // the next one, without a restart (restarting would start a loop wherever the
+                    // covariance stays singular).
+                    None => {
+                        *self = Self::Watching(*calibration, Box::new(*covariance));
+                        false
+                    }
+                    Some((_, 0)) => false,
+                    Some((d2, k)) => {
+                        let far = d2 > chi2_quantile(k, RESTART_QUANTILE);
+                        if far {
+                            *self = Self::Restarted;
+                        }
+                        far
+                    }
                 }
-                far
             }
         }
     }
 }
 
 /// `(e^T S^-1 e, dimension)` over the estimated blocks, `e = c [-] reference`; `None` when `S` is
-/// not positive definite there (a reference that cannot be tested is no reference).
+/// not positive definite there (a reference that cannot be tested is replaced, [`Recovery`]).
 fn distance_squared(
     c: &Calibration,
     reference: &Calibration,
@@ -166,5 +172,30 @@ mod tests {
         assert!(recovery.must_restart(&moved(4.5 * sigma), &covariance, &translation));
         let mut recovery = Recovery::Watching(c, Box::new(covariance));
         assert!(!recovery.must_restart(&moved(4.5 * sigma), &covariance, &estimated));
+    }
+
+    /// A reference whose covariance is not positive definite is replaced by the next estimate
+    /// and its covariance, without a restart; that one is then tested as any reference.
+    #[test]
+    fn a_reference_that_cannot_be_tested_is_replaced_without_a_restart() {
+        let estimated = EstimatedBlocks::default();
+        let c = Calibration {
+            r_ci: crate::geometry::Rot3::identity(),
+            p_ci: Vec3::zeros(),
+            t_d: 0.0,
+        };
+        let singular = CalibrationCovariance::zeros();
+        let covariance = CalibrationCovariance::identity() * 1e-4;
+        let moved = |dp: f64| Calibration {
+            p_ci: Vec3::new(dp, 0.0, 0.0),
+            ..c
+        };
+        let mut recovery = Recovery::Watching(c, Box::new(singular));
+        assert!(!recovery.must_restart(&moved(1.0), &covariance, &estimated));
+        assert_eq!(
+            recovery,
+            Recovery::Watching(moved(1.0), Box::new(covariance))
+        );
+        assert!(recovery.must_restart(&moved(1.1), &covariance, &estimated));
     }
 }
