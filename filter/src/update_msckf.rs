@@ -518,7 +518,7 @@ mod tests {
         use crate::config::TriangulationConfig;
         use crate::triangulation::Sensor;
         use vicalib_shared::geometry::{exp_so3, rotation_error};
-        use vicalib_shared::sensors::{MeasurementKind, PinholeRadtan, PoseAtMeasurement};
+        use vicalib_shared::sensors::{MeasurementKind, PinholeRadtan};
         let truth = Calibration {
             r_ci: exp_so3(&Vec3::new(0.02, -0.01, 0.03)),
             p_ci: Vec3::new(0.05, 0.02, -0.03),
@@ -545,6 +545,11 @@ mod tests {
             camera: PinholeRadtan::default(),
             sigma: nalgebra::Vector3::new(1.0, 1.0, 1.0),
         };
+        let imu = ImuState::at_rest(Rot3::identity(), Vec3::zeros());
+        let mut state = FilterState::new(0.0, imu, guess, DMatrix::identity(22, 22));
+        for (k, pose) in poses.iter().enumerate() {
+            state.clones.push_back(PoseClone::at_rest(k as u64, *pose));
+        }
         let tracks: Vec<Vec<TrackObservation>> = (0..40)
             .map(|j| {
                 let p_gf = Vec3::new(
@@ -552,31 +557,17 @@ mod tests {
                     -2.0 + 0.5 * (j % 8) as f64,
                     -1.5 + 0.4 * (j / 5) as f64,
                 );
-                poses
-                    .iter()
-                    .enumerate()
-                    .map(|(k, pose)| {
-                        let at = PoseAtMeasurement {
-                            r_ig: pose.r_ig,
-                            p_gi: pose.p_gi,
-                            v_gi: Vec3::zeros(),
-                            w_i: Vec3::zeros(),
-                        };
-                        let m =
-                            feature_measurement(sensor.kind, &sensor.camera, &at, &truth, &p_gf);
-                        TrackObservation {
-                            frame: k as u64,
-                            z: m.expect("in front of the camera").observation.z,
-                        }
-                    })
-                    .collect()
+                let observe = |clone: &PoseClone| {
+                    let at = clone.at_measurement(false);
+                    let m = feature_measurement(sensor.kind, &sensor.camera, &at, &truth, &p_gf);
+                    TrackObservation {
+                        frame: clone.frame,
+                        z: m.expect("in front of the camera").observation.z,
+                    }
+                };
+                state.clones.iter().map(observe).collect()
             })
             .collect();
-        let imu = ImuState::at_rest(Rot3::identity(), Vec3::zeros());
-        let mut state = FilterState::new(0.0, imu, guess, DMatrix::identity(22, 22));
-        for (k, pose) in poses.iter().enumerate() {
-            state.clones.push_back(PoseClone::at_rest(k as u64, *pose));
-        }
         let n = state.dim();
         state.covariance = DMatrix::from_diagonal(&nalgebra::DVector::from_fn(n, |i, _| match i {
             i if i < 15 => 1e-4,
