@@ -132,7 +132,16 @@ fn distance_squared(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::Vec3;
+    use crate::geometry::{Rot3, Vec3};
+
+    /// The calibration at the identity rotation, zero `t_d`, and `p_CI` `dp` along x.
+    fn moved(dp: f64) -> Calibration {
+        Calibration {
+            r_ci: Rot3::identity(),
+            p_ci: Vec3::new(dp, 0.0, 0.0),
+            t_d: 0.0,
+        }
+    }
 
     /// The rule's states and its threshold: nothing before a restart, the first solve after one
     /// sets the reference, and a restart follows a move beyond the 99.9% quantile of 7 degrees of
@@ -140,17 +149,9 @@ mod tests {
     #[test]
     fn a_restart_follows_a_move_beyond_the_reference_uncertainty() {
         let estimated = EstimatedBlocks::default();
-        let c = Calibration {
-            r_ci: crate::geometry::Rot3::identity(),
-            p_ci: Vec3::zeros(),
-            t_d: 0.0,
-        };
+        let c = moved(0.0);
         let sigma = 0.01;
         let covariance = CalibrationCovariance::identity() * sigma * sigma;
-        let moved = |dp: f64| Calibration {
-            p_ci: Vec3::new(dp, 0.0, 0.0),
-            ..c
-        };
         let mut idle = Recovery::Idle;
         assert!(!idle.must_restart(&moved(1.0), &covariance, &estimated));
         assert_eq!(idle, Recovery::Idle);
@@ -179,17 +180,9 @@ mod tests {
     #[test]
     fn a_reference_that_cannot_be_tested_is_replaced_without_a_restart() {
         let estimated = EstimatedBlocks::default();
-        let c = Calibration {
-            r_ci: crate::geometry::Rot3::identity(),
-            p_ci: Vec3::zeros(),
-            t_d: 0.0,
-        };
+        let c = moved(0.0);
         let singular = CalibrationCovariance::zeros();
         let covariance = CalibrationCovariance::identity() * 1e-4;
-        let moved = |dp: f64| Calibration {
-            p_ci: Vec3::new(dp, 0.0, 0.0),
-            ..c
-        };
         let mut recovery = Recovery::Watching(c, Box::new(singular));
         assert!(!recovery.must_restart(&moved(1.0), &covariance, &estimated));
         assert_eq!(

@@ -109,7 +109,8 @@ mod tests {
 
     /// The measurement behind the rule (module docs): on the fault test's seed, the clean data and
     /// the prior 10 sigma off, each with the prior's calibration restarted once at 10 or 20 s, and
-    /// the prior 10 sigma off with the initial prior only removed and with the rule. About 30 s:
+    /// the prior 10 sigma off with the initial prior only removed and with the rule (and its
+    /// replay, `replay.rs`: 0.038 deg, 3.5 mm, +0.16 ms after one restart). About 30 s:
     /// `cargo test -p vicalib-smoother --release --lib isolate_the_bias -- --ignored --nocapture`.
     #[test]
     #[ignore]
