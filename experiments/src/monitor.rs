@@ -557,6 +557,7 @@ fn timeline_plot(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use vicalib_shared::monitor::{classify_stream, StateSample};
     use vicalib_shared::trajectory::ChainSegment;
 
     fn chain_of(motions: [Motion; 2]) -> ChainedTrajectory {
@@ -663,8 +664,9 @@ mod tests {
     }
 
     #[test]
-    fn seed_1000s_constant_rate_segment_keeps_v_i_within_the_circle_threshold() {
-        // docs/MONITOR.md, Detection: why that segment's settled windows are called circles.
+    fn seed_1000s_constant_rate_segment_fits_the_circle_too_and_is_called_by_the_better_fit() {
+        // docs/MONITOR.md, Detection: that segment's settled windows satisfy both constant-rate
+        // rules; the smaller residual (motion.rs) calls them constant-rate-accel, not circles.
         use vicalib_shared::trajectory::Trajectory;
         let scenario = MonitorScenario::builtin();
         let chain = ChainedTrajectory::for_seed(&scenario.chain, 1000).unwrap();
@@ -692,6 +694,31 @@ mod tests {
             axis: Some(k),
         };
         assert_eq!(window_truth(&chain, t - 1.5, t), truth);
+        // Every settled window of the segment, classified on the noisy IMU and the true states
+        // at 10 Hz.
+        let data = simulate_seed(&scenario, &chain, 1000).unwrap();
+        let states: Vec<StateSample> = data
+            .groundtruth
+            .iter()
+            .filter(|g| g.t <= end)
+            .step_by(40)
+            .map(|g| StateSample {
+                t: g.t,
+                state: g.state,
+            })
+            .collect();
+        let thresholds = scenario
+            .monitor
+            .thresholds(&data.sensor.imu.noise, 1.0 / data.sensor.imu.rate_hz, 0.1);
+        let settled: Vec<Classification> = classify_stream(&data.imu, &states, 1.5, &thresholds)
+            .into_iter()
+            .filter(|(at, _)| *at - 1.5 >= start)
+            .map(|(_, c)| c)
+            .collect();
+        assert!(settled.len() > 50, "{}", settled.len());
+        for c in settled {
+            assert_eq!(c.motion, Motion::ConstantRateAccel, "{c:?}");
+        }
     }
 
     #[test]

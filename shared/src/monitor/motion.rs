@@ -30,11 +30,16 @@
 //! | 0 | `sqrt(l_max(S_vG)) < T_v` | `static` |
 //! | 0 | `sqrt(l_max(C_vG)) < T_v` | `straight-line` (direction of travel) |
 //! | 0 | otherwise | `pure-translation` |
-//! | 1 | `sqrt(l_max(C_w)) < T_dw` and `sqrt(l_max(C_vI)) < T_v` | `circular-planar` (axis) |
-//! | 1 | `sqrt(l_max(C_w)) < T_dw` and `sqrt(l_max(C_aG)) < T_a` | `constant-rate-accel` (axis) |
+//! | 1 | `sqrt(l_max(C_w)) < T_dw` and `r_c = sqrt(l_max(C_vI)) / T_v < 1` | `circular-planar` (axis) |
+//! | 1 | `sqrt(l_max(C_w)) < T_dw` and `r_a = sqrt(l_max(C_aG)) / T_a < 1` | `constant-rate-accel` (axis) |
 //! | 1 | otherwise | `one-axis-rotation` (axis) |
 //! | 2 | `sqrt(l_2(S_vG)) < T_v` | `one-axis-translation-two-axis-rotation` (normal of the rotation plane) |
 //! | 2, 3 | otherwise | `random` |
+//!
+//! When both constant-rate rows hold, the one with the smaller residual (`r_c` or `r_a`, each in
+//! units of its own threshold) is tried first: the window fits both within the thresholds (a
+//! constant `v_I` nearly along the axis gives a nearly constant `a_G`), and the better fit, not the
+//! row order, decides.
 //!
 //! A class is taken only when it also holds on every sub-window of the window ([`super::edges`]);
 //! otherwise the next row of the same rotation count is tried, and after `pure-translation` a
@@ -259,15 +264,22 @@ pub fn classify_fit(
             candidates.push(fit(Motion::OneAxisRotation, top_axis, None));
         }
         1 => {
-            if constant_rate && spread(&moments(&v_i).1) < thresholds.velocity {
-                candidates.push(fit(Motion::CircularPlanar, top_axis, None));
-            }
-            let a_g = global_accelerations(imu, states);
-            if constant_rate
-                && !a_g.is_empty()
-                && spread(&moments(&a_g).1) < thresholds.acceleration
-            {
-                candidates.push(fit(Motion::ConstantRateAccel, top_axis, None));
+            if constant_rate {
+                // Residuals in units of their thresholds: below 1 the class's rule holds.
+                let circle = spread(&moments(&v_i).1) / thresholds.velocity;
+                let a_g = global_accelerations(imu, states);
+                let accel = (!a_g.is_empty())
+                    .then(|| spread(&moments(&a_g).1) / thresholds.acceleration)
+                    .unwrap_or(f64::INFINITY);
+                let mut fitting: Vec<(f64, Motion)> = [
+                    (circle, Motion::CircularPlanar),
+                    (accel, Motion::ConstantRateAccel),
+                ]
+                .into_iter()
+                .filter(|(residual, _)| *residual < 1.0)
+                .collect();
+                fitting.sort_by(|a, b| a.0.total_cmp(&b.0));
+                candidates.extend(fitting.into_iter().map(|(_, m)| fit(m, top_axis, None)));
             }
             candidates.push(fit(Motion::OneAxisRotation, top_axis, None));
         }
