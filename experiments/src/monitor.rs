@@ -707,9 +707,10 @@ mod tests {
                 state: g.state,
             })
             .collect();
-        let thresholds = scenario
-            .monitor
-            .thresholds(&data.sensor.imu.noise, 1.0 / data.sensor.imu.rate_hz, 0.1);
+        let thresholds =
+            scenario
+                .monitor
+                .thresholds(&data.sensor.imu.noise, 1.0 / data.sensor.imu.rate_hz, 0.1);
         let settled: Vec<Classification> = classify_stream(&data.imu, &states, 1.5, &thresholds)
             .into_iter()
             .filter(|(at, _)| *at - 1.5 >= start)

@@ -148,14 +148,22 @@ fn a_straight_line_after_a_circle_starts_once_the_turn_has_faded_and_the_velocit
     }
 }
 
-#[test]
-fn the_rewind_goes_back_to_the_change_point_of_a_rotation_after_random_motion() {
+/// An estimate drifting along `p_CI` y (R_CI the identity), 1 mm/s.
+fn drifting(t: f64) -> crate::state::Calibration {
+    crate::state::Calibration {
+        r_ci: crate::geometry::Rot3::identity(),
+        p_ci: Vec3::new(0.0, 0.001 * t, 0.0),
+        t_d: 0.0,
+    }
+}
+
+/// Feeds the true states of `data` to a motion hold with the rewind (the estimate [`drifting`]):
+/// per rewind, its time, the change point it went back to and the rewound estimate.
+fn rewinds(data: &Dataset) -> Vec<(f64, f64, crate::state::Calibration)> {
     use super::information::{Hold, InformationMonitorConfig};
     use super::online::MotionHold;
     use crate::estimate::EstimatedBlocks;
     use crate::geometry::Rot3;
-    use crate::state::Calibration;
-    let (chain, data) = chain(&[(Motion::Random, 5.0), (Motion::OneAxisRotation, 6.0)]);
     let config = InformationMonitorConfig {
         protect: true,
         hold: Hold::Motion,
@@ -165,22 +173,23 @@ fn the_rewind_goes_back_to_the_change_point_of_a_rotation_after_random_motion() 
     let mut hold =
         MotionHold::for_estimator(&config, &data.sensor, false, EstimatedBlocks::default())
             .unwrap();
-    // An estimate drifting along p_CI y (the rotation's axis, R_CI the identity).
-    let estimate = |t: f64| Calibration {
-        r_ci: Rot3::identity(),
-        p_ci: Vec3::new(0.0, 0.001 * t, 0.0),
-        t_d: 0.0,
-    };
-    let mut rewinds = Vec::new();
-    for state in true_states(&data) {
+    let mut out = Vec::new();
+    for state in true_states(data) {
         let t = state.t;
         hold.push_imu_until(&data.imu, t);
         hold.push_state(state, &Rot3::identity());
-        if let Some(r) = hold.rewind(t, &estimate(t), None) {
+        if let Some(r) = hold.rewind(t, &drifting(t), None) {
             let tau = hold.classifier().change_point().unwrap();
-            rewinds.push((t, tau, estimate(t).perturbed(r.delta.as_slice())));
+            out.push((t, tau, drifting(t).perturbed(r.delta.as_slice())));
         }
     }
+    out
+}
+
+#[test]
+fn the_rewind_goes_back_to_the_change_point_of_a_rotation_after_random_motion() {
+    let (chain, data) = chain(&[(Motion::Random, 5.0), (Motion::OneAxisRotation, 6.0)]);
+    let rewinds = rewinds(&data);
     // One rewind, at the rotation's first hold (6.8 s, test above), to its change point (5.3
     // s: 0.2 s before the segment's start, where the random motion's tail fell below T_rot), not to
     // the oldest snapshot of the 3 s history (3.8 s).
@@ -189,11 +198,62 @@ fn the_rewind_goes_back_to_the_change_point_of_a_rotation_after_random_motion() 
     let start = chain.segments()[1].1;
     assert!(tau > t - 2.0 && tau < start, "tau {tau} at {t}");
     assert!(
-        (back.p_ci.y - estimate(tau).p_ci.y).abs() < 1e-6,
+        (back.p_ci.y - drifting(tau).p_ci.y).abs() < 1e-6,
         "{back:?} {tau}"
     );
     assert!(
-        (back.p_ci.y - estimate(t - 3.0).p_ci.y).abs() > 1e-4,
+        (back.p_ci.y - drifting(t - 3.0).p_ci.y).abs() > 1e-4,
+        "{back:?}"
+    );
+}
+
+#[test]
+fn a_rotation_after_pure_translation_starts_in_the_blend_and_its_change_point_reaches_past_the_window(
+) {
+    // Translation and then a rotation about k is a rotation about k over the whole span (the
+    // window truth's lattice), so the class starts as soon as the rate about k passes T_rot, and
+    // every sub-window of the history holds it: the change point is the history's start, 2 W
+    // back, not t - W. The one case of the primitives where the two differ.
+    let (chain, data) = chain(&[
+        (Motion::PureTranslation, 5.0),
+        (Motion::OneAxisRotation, 6.0),
+    ]);
+    let config = MotionMonitorConfig::default();
+    let w = config.window_s;
+    let start = chain.segments()[1].1;
+    let k = Vec3::from(chain.plan()[1].parameters.axis).normalize();
+    let line = online(&data, &config);
+    let (first, class, tau) = *line
+        .iter()
+        .find(|(_, c, _)| c.motion != Motion::PureTranslation)
+        .unwrap();
+    // Measured (seed 3): first call 5.2 s (the blend runs from 5.0 s), tau 2.2 s.
+    println!("start {start:.3}; first {first:.3} {class:?}, tau {tau:.3}");
+    assert_eq!(class.motion, Motion::OneAxisRotation);
+    assert!(class.axis.unwrap().angle(&k) < 0.01, "{class:?}");
+    // Within the 0.5 s blend that ramps the rate up.
+    assert!(
+        first > start - 0.5 && first <= start,
+        "first {first}, start {start}"
+    );
+    assert!(
+        (tau - (first - 2.0 * w)).abs() < 0.11,
+        "tau {tau} at {first}"
+    );
+    // The rewind goes there: to the estimate at tau, not at t - W. (Two rewinds: the
+    // translation's at the first full window, to the data's start, and the rotation's.)
+    let rewinds = rewinds(&data);
+    assert_eq!(rewinds.len(), 2, "{rewinds:?}");
+    assert!((rewinds[0].0 - w).abs() < 1e-9, "{rewinds:?}");
+    let (t, tau, back) = rewinds[1];
+    assert_eq!(t, first);
+    assert!(tau < t - w - 1.0, "tau {tau} at {t}");
+    assert!(
+        (back.p_ci.y - drifting(tau).p_ci.y).abs() < 1e-6,
+        "{back:?} {tau}"
+    );
+    assert!(
+        (back.p_ci.y - drifting(t - w).p_ci.y).abs() > 1e-3,
         "{back:?}"
     );
 }

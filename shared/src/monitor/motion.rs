@@ -268,9 +268,11 @@ pub fn classify_fit(
                 // Residuals in units of their thresholds: below 1 the class's rule holds.
                 let circle = spread(&moments(&v_i).1) / thresholds.velocity;
                 let a_g = global_accelerations(imu, states);
-                let accel = (!a_g.is_empty())
-                    .then(|| spread(&moments(&a_g).1) / thresholds.acceleration)
-                    .unwrap_or(f64::INFINITY);
+                let accel = if a_g.is_empty() {
+                    f64::INFINITY
+                } else {
+                    spread(&moments(&a_g).1) / thresholds.acceleration
+                };
                 let mut fitting: Vec<(f64, Motion)> = [
                     (circle, Motion::CircularPlanar),
                     (accel, Motion::ConstantRateAccel),
