@@ -126,7 +126,58 @@ fn experiment_monitor_starts_at_the_given_seed() {
     assert!(!other.status.success());
     let err = String::from_utf8_lossy(&other.stderr);
     assert!(
-        err.contains("--first-seed apply to the monitor experiment only"),
+        err.contains("--first-seed and --scenario apply to the monitor experiment only"),
+        "{err}"
+    );
+}
+
+/// `--scenario FILE` replaces the built-in monitor scenario (here the fixed chain, short segments);
+/// a bad file is refused with its name and line.
+#[test]
+fn experiment_monitor_reads_a_scenario_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("fixed.toml");
+    let scenario = "runs = 1\nfirst_seed = 7\n[chain]\nrandomize = false\nsegments = [\n    \
+        { motion = \"random\", duration = 4.0 },\n    \
+        { motion = \"one-axis-rotation\", duration = 5.0 },\n]\n";
+    std::fs::write(&file, scenario).unwrap();
+    let out = dir.path().join("out");
+    let run = vicalib(&[
+        "experiment",
+        "monitor",
+        "--only",
+        "detection",
+        "--scenario",
+        path(&file),
+        "--out",
+        path(&out),
+    ]);
+    assert_success(&run);
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("monitor.json")).unwrap()).unwrap();
+    let seeds = json.as_array().unwrap();
+    assert_eq!(seeds.len(), 1);
+    assert_eq!(seeds[0]["seed"], 7);
+    let durations: Vec<f64> = seeds[0]["chain"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["duration"].as_f64().unwrap())
+        .collect();
+    assert_eq!(durations, [4.0, 5.0]);
+    std::fs::write(&file, "runs = 1\n[chain]\nrandomise = true\n").unwrap();
+    let bad = vicalib(&[
+        "experiment",
+        "monitor",
+        "--scenario",
+        path(&file),
+        "--out",
+        path(&out),
+    ]);
+    assert!(!bad.status.success());
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        err.contains("fixed.toml") && err.contains(":3") && err.contains("randomise"),
         "{err}"
     );
 }

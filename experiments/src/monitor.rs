@@ -34,7 +34,7 @@ use std::str::FromStr;
 
 use vicalib_filter::{run_msckf, MsckfConfig};
 use vicalib_shared::atomic::write_atomic;
-use vicalib_shared::dataset::Dataset;
+use vicalib_shared::dataset::{read_text, toml_error, Dataset};
 use vicalib_shared::geometry::Vec3;
 use vicalib_shared::monitor::{
     monitor_history, unsupported_directions, Classification, MotionMonitorConfig,
@@ -64,8 +64,30 @@ pub struct MonitorScenario {
 impl MonitorScenario {
     /// The built-in scenario.
     pub fn builtin() -> Self {
-        toml::from_str(include_str!("../scenarios/monitor.toml"))
-            .expect("the built-in scenario parses")
+        Self::parse(
+            include_str!("../scenarios/monitor.toml"),
+            "built-in scenario 'monitor'",
+        )
+        .expect("the built-in scenario parses")
+    }
+
+    /// A scenario file in the format of `scenarios/monitor.toml` (e.g. with `randomize = false`
+    /// for the fixed chain); errors name the file and the line.
+    pub fn load(path: &Path) -> Result<Self, String> {
+        let text = read_text(path).map_err(|e| e.to_string())?;
+        Self::parse(&text, &path.display().to_string())
+    }
+
+    fn parse(text: &str, origin: &str) -> Result<Self, String> {
+        let s: Self = toml::from_str(text)
+            .map_err(|e| toml_error(Path::new(origin), text, &e).to_string())?;
+        if s.runs == 0 {
+            return Err(format!("{origin}: key 'runs': expected at least 1"));
+        }
+        s.monitor.validate().map_err(|e| format!("{origin}: {e}"))?;
+        ChainedTrajectory::for_seed(&s.chain, s.first_seed)
+            .map_err(|e| format!("{origin}: [chain]: {e}"))?;
+        Ok(s)
     }
 }
 

@@ -1,5 +1,6 @@
 //! `vicalib experiment NAME [--runs N] [--shard I/N] --out DIR` and `vicalib experiment merge DIR...`;
-//! `vicalib experiment monitor [--runs N] [--first-seed S] [--only detection|protection] --out DIR`.
+//! `vicalib experiment monitor [--runs N] [--first-seed S] [--scenario FILE] [--only detection|protection]
+//! --out DIR`.
 
 use super::CliResult;
 use clap::Args;
@@ -34,6 +35,10 @@ pub struct ExperimentArgs {
     /// `S .. S + runs - 1`, e.g. 2000 for the held-out check of docs/MONITOR.md.
     #[arg(long)]
     pub first_seed: Option<u64>,
+    /// `monitor` only: a scenario file in the format of experiments/scenarios/monitor.toml instead
+    /// of the built-in one (e.g. `[chain] randomize = false` for the fixed chain).
+    #[arg(long)]
+    pub scenario: Option<PathBuf>,
 }
 
 pub fn run(args: ExperimentArgs) -> CliResult {
@@ -65,7 +70,10 @@ pub fn run(args: ExperimentArgs) -> CliResult {
             .as_deref()
             .map(str::parse::<MonitorPart>)
             .transpose()?;
-        let mut scenario = MonitorScenario::builtin();
+        let mut scenario = match &args.scenario {
+            Some(path) => MonitorScenario::load(path)?,
+            None => MonitorScenario::builtin(),
+        };
         if let Some(seed) = args.first_seed {
             scenario.first_seed = seed;
         }
@@ -75,9 +83,9 @@ pub fn run(args: ExperimentArgs) -> CliResult {
         );
         return Ok(());
     }
-    if args.only.is_some() || args.first_seed.is_some() {
+    if args.only.is_some() || args.first_seed.is_some() || args.scenario.is_some() {
         return Err(format!(
-            "experiment {}: --only and --first-seed apply to the monitor experiment only",
+            "experiment {}: --only, --first-seed and --scenario apply to the monitor experiment only",
             args.name
         ));
     }
