@@ -355,6 +355,46 @@ fn of(
         .collect()
 }
 
+/// The held-direction cells `motion+rewind` misses from the segment's start, one row each, with
+/// the same segment's errors along the same directions without protection (`off`): start, first
+/// settled window and end, in the block's units (deg, m, s).
+fn rewind_misses(records: &[SegmentRecord]) -> String {
+    let mut md = String::from(
+        "\nHeld-direction cells `motion+rewind` misses from the segment's start (`end > 1.1 x start`), \
+         `|U_b^T e_b|` at the segment's start, its first settled window and its end, with and without (`off`) protection:\n\n\
+         | estimator | seed | segment | block | start | settled, rewind | end, rewind | settled, off | end, off |\n|---|---|---|---|---|---|---|---|---|\n",
+    );
+    let off = |r: &SegmentRecord| {
+        records.iter().find(|o| {
+            o.protection == "off"
+                && (o.seed, &o.estimator, o.segment) == (r.seed, &r.estimator, r.segment)
+        })
+    };
+    for r in records.iter().filter(|r| r.protection == "motion+rewind") {
+        for (b, block) in BLOCKS.iter().enumerate() {
+            let (Some(start), Some(settled), Some(end)) =
+                (r.held_start[b], r.held_settled[b], r.held_end[b])
+            else {
+                continue;
+            };
+            if end <= TOLERANCE * start {
+                continue;
+            }
+            let (off_settled, off_end) = off(r)
+                .and_then(|o| Some((o.held_settled[b]?, o.held_end[b]?)))
+                .map_or(("-".into(), "-".into()), |(a, e)| {
+                    (format!("{a:.3e}"), format!("{e:.3e}"))
+                });
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | {block} | {start:.3e} | {settled:.3e} | {end:.3e} | {off_settled} | {off_end} |",
+                r.estimator, r.seed, r.class
+            );
+        }
+    }
+    md
+}
+
 /// The tables (module docs): cells meeting the target; per segment and held block the ratios of
 /// the held-direction error; per segment and observed block the ratios and the change in sigmas;
 /// the information detector's flagged blocks; the convergence of the first segment.
@@ -384,6 +424,7 @@ pub fn protection_markdown(records: &[SegmentRecord], converged: &[ConvergenceRo
             );
         }
     }
+    md.push_str(&rewind_misses(records));
     md.push_str(
         "\nHeld-direction error `|U_b^T e_b|`, mean over the seeds [largest]: end / start, off / information / motion / motion+rewind; \
          end / settled (from the first settled window), off / motion / motion+rewind:\n\n\
@@ -673,6 +714,26 @@ mod tests {
         }
         assert!(
             md.contains("| msckf | one-axis-rotation | rotation | 0.90 [0.90] | 1.10 [1.10] | 1.00 [1.00] | 0.50 [0.50] | 0.50 [0.50] | 0.50 [0.50] |"),
+            "{md}"
+        );
+    }
+
+    #[test]
+    fn each_held_cell_the_rewind_misses_is_listed_with_the_same_segment_unprotected() {
+        // Held translation: start 2.0, settled 4.0; the rewind ends at 2.3 (> 1.1 x 2.0), off at 0.9.
+        let records = [
+            record("off", [1.0, 2.0, 1.0], [1.0, 0.9, 1.0]),
+            record("motion+rewind", [1.0, 2.0, 1.0], [1.0, 2.3, 1.0]),
+            SegmentRecord {
+                seed: 2,
+                ..record("motion+rewind", [1.0, 2.0, 1.0], [1.0, 2.2, 1.0])
+            },
+        ];
+        let md = rewind_misses(&records);
+        let rows: Vec<&str> = md.lines().filter(|l| l.starts_with("| msckf")).collect();
+        assert_eq!(
+            rows,
+            ["| msckf | 1 | one-axis-rotation | translation | 2.000e0 | 4.000e0 | 2.300e0 | 4.000e0 | 9.000e-1 |"],
             "{md}"
         );
     }
