@@ -180,4 +180,34 @@ fn experiment_monitor_reads_a_scenario_file() {
         err.contains("fixed.toml") && err.contains(":3") && err.contains("randomise"),
         "{err}"
     );
+    // A bad value names the file and the key; `--runs 0` is refused too.
+    for (text, key) in [
+        ("runs = 0\nfirst_seed = 1\n", "runs"),
+        (
+            "runs = 1\nfirst_seed = 1\n[monitor]\nwindow_s = -1.0\n",
+            "monitor.window_s",
+        ),
+        (
+            "runs = 1\nfirst_seed = 1\n[chain]\nstep_s = 1e-12\n",
+            "step_s",
+        ),
+    ] {
+        std::fs::write(&file, text).unwrap();
+        let bad = vicalib(&[
+            "experiment",
+            "monitor",
+            "--scenario",
+            path(&file),
+            "--out",
+            path(&out),
+        ]);
+        let err = String::from_utf8_lossy(&bad.stderr);
+        assert!(
+            !bad.status.success() && err.contains("fixed.toml") && err.contains(key),
+            "{text}: {err}"
+        );
+    }
+    let zero = vicalib(&["experiment", "monitor", "--runs", "0", "--out", path(&out)]);
+    let err = String::from_utf8_lossy(&zero.stderr);
+    assert!(!zero.status.success() && err.contains("--runs"), "{err}");
 }

@@ -72,7 +72,8 @@ impl MonitorScenario {
     }
 
     /// A scenario file in the format of `scenarios/monitor.toml` (e.g. with `randomize = false`
-    /// for the fixed chain); errors name the file and the line.
+    /// for the fixed chain). A TOML error names the file and the line; a bad value the file and
+    /// the key.
     pub fn load(path: &Path) -> Result<Self, String> {
         let text = read_text(path).map_err(|e| e.to_string())?;
         Self::parse(&text, &path.display().to_string())
@@ -331,10 +332,20 @@ pub fn run_monitor_experiment(
     out: &Path,
 ) -> Result<String, String> {
     scenario.monitor.validate()?;
+    let runs = runs.unwrap_or(scenario.runs);
+    if runs == 0 {
+        return Err("monitor: --runs must be at least 1".into());
+    }
+    let seeds: Vec<u64> = (0..runs)
+        .map(|i| scenario.first_seed.checked_add(u64::from(i)))
+        .collect::<Option<_>>()
+        .ok_or_else(|| {
+            format!(
+                "monitor: seeds {} .. {} + {runs} - 1 pass the largest seed",
+                scenario.first_seed, scenario.first_seed
+            )
+        })?;
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
-    let seeds: Vec<u64> = (0..runs.unwrap_or(scenario.runs))
-        .map(|i| scenario.first_seed + u64::from(i))
-        .collect();
     let mut md = String::new();
     let chains = seeds
         .par_iter()
@@ -705,25 +716,34 @@ mod tests {
             .iter()
             .map(|q| q.v_gi.normalize().dot(&(q.r_ig.inverse() * k)))
             .fold(1.0, f64::min);
+        // RMS distance from the mean: at least the largest standard deviation the circle's rule
+        // compares with T_v.
+        let spread = |v_i: &[Vec3]| {
+            let mean = v_i.iter().sum::<Vec3>() / v_i.len() as f64;
+            (v_i.iter().map(|v| (v - mean).norm_squared()).sum::<f64>() / v_i.len() as f64).sqrt()
+        };
         let v_i: Vec<Vec3> = ks.iter().map(|q| q.r_ig * q.v_gi).collect();
-        let mean = v_i.iter().sum::<Vec3>() / v_i.len() as f64;
-        let spread =
-            (v_i.iter().map(|v| (v - mean).norm_squared()).sum::<f64>() / v_i.len() as f64).sqrt();
         assert!(along > 0.9, "{along}");
-        assert!(spread < scenario.monitor.velocity_floor, "{spread}");
+        assert!(
+            spread(&v_i) < scenario.monitor.velocity_floor,
+            "{}",
+            spread(&v_i)
+        );
         let truth = WindowTruth::Label {
             motion,
             axis: Some(k),
         };
         assert_eq!(window_truth(&chain, t - 1.5, t), truth);
         // Every settled window of the segment, classified on the noisy IMU and the true states
-        // at 10 Hz.
+        // at the camera's 10 Hz: the circle's rule holds on each (constant v_I), and the class is
+        // constant-rate-accel.
         let data = simulate_seed(&scenario, &chain, 1000).unwrap();
+        let stride = (data.sensor.imu.rate_hz / 10.0).round() as usize;
         let states: Vec<StateSample> = data
             .groundtruth
             .iter()
             .filter(|g| g.t <= end)
-            .step_by(40)
+            .step_by(stride)
             .map(|g| StateSample {
                 t: g.t,
                 state: g.state,
@@ -733,15 +753,26 @@ mod tests {
             scenario
                 .monitor
                 .thresholds(&data.sensor.imu.noise, 1.0 / data.sensor.imu.rate_hz, 0.1);
-        let settled: Vec<Classification> = classify_stream(&data.imu, &states, 1.5, &thresholds)
-            .into_iter()
-            .filter(|(at, _)| *at - 1.5 >= start)
-            .map(|(_, c)| c)
-            .collect();
+        let settled: Vec<(f64, Classification)> =
+            classify_stream(&data.imu, &states, 1.5, &thresholds)
+                .into_iter()
+                .filter(|(at, _)| *at - 1.5 >= start)
+                .collect();
         assert!(settled.len() > 50, "{}", settled.len());
-        for c in settled {
-            assert_eq!(c.motion, Motion::ConstantRateAccel, "{c:?}");
+        let mut fit_the_circle = 0;
+        for (at, c) in &settled {
+            let v_i: Vec<Vec3> = states
+                .iter()
+                .filter(|s| s.t > at - 1.5 && s.t <= *at)
+                .map(|s| s.state.r_ig * s.state.v_gi)
+                .collect();
+            fit_the_circle += usize::from(spread(&v_i) < thresholds.velocity);
+            assert_eq!(c.motion, Motion::ConstantRateAccel, "{at}: {c:?}");
         }
+        // Measured: 42 of the 110 settled windows on the true states (the MSCKF's estimates gave
+        // 26 circles with the old row order).
+        println!("{fit_the_circle} of {} fit the circle", settled.len());
+        assert!(fit_the_circle >= 20, "{fit_the_circle}");
     }
 
     #[test]

@@ -70,6 +70,15 @@ pub struct SegmentRecord {
     pub held_start: [Option<f64>; 3],
     pub held_settled: [Option<f64>; 3],
     pub held_end: [Option<f64>; 3],
+    /// The first time inside the segment the estimator's classifier held the segment's class
+    /// (its first `motion-held` flag of that class; `None` without one, e.g. protection off).
+    #[serde(default)]
+    pub first_hold_t: Option<f64>,
+    /// `|U_b^T e_b|` at the last estimate at or before `first_hold_t - window_s`: where the
+    /// window that first held the class starts (the rewind's target when the change point is
+    /// `t - W`), from the same run.
+    #[serde(default)]
+    pub held_hold_window_start: [Option<f64>; 3],
     /// `|e_b(end) - e_b(start)|` over the estimator's RMS 1-sigma of the block at the start.
     pub moved_sigmas: [f64; 3],
     /// The block of the information detector's weakest flag in the segment.
@@ -181,6 +190,15 @@ pub fn segment_record(
         block_vectors(settled),
     );
     let held = |v: &[Vec<f64>; 3]| [0, 1, 2].map(|b| along(&run.held[b], &v[b]));
+    let first_hold_t = run
+        .flags
+        .iter()
+        .filter(|f| f.source == FlagSource::Motion(class) && f.t >= start_t && f.t <= end_t)
+        .map(|f| f.t)
+        .reduce(f64::min);
+    let held_hold_window_start = first_hold_t
+        .and_then(|t| run.errors.iter().rev().find(|e| e.t <= t - run.window_s))
+        .map_or([None; 3], |e| held(&block_vectors(e)));
     let moved = [0, 1, 2].map(|b| {
         let d: Vec<f64> = v1[b].iter().zip(&v0[b]).map(|(a, c)| a - c).collect();
         norm(&d) / sigma[b]
@@ -198,6 +216,8 @@ pub fn segment_record(
         held_start: held(&v0),
         held_settled: held(&vs),
         held_end: held(&v1),
+        first_hold_t,
+        held_hold_window_start,
         moved_sigmas: moved,
         flagged_block: weakest.map(|f| f.block.name().to_string()),
     })
@@ -359,10 +379,11 @@ fn of(
 /// the same segment's errors along the same directions without protection (`off`): start, first
 /// settled window and end, in the block's units (deg, m, s).
 fn rewind_misses(records: &[SegmentRecord]) -> String {
-    let mut md = String::from(
-        "\nHeld-direction cells `motion+rewind` misses from the segment's start (`end > 1.1 x start`), \
-         `|U_b^T e_b|` at the segment's start, its first settled window and its end, with and without (`off`) protection:\n\n\
-         | estimator | seed | segment | block | start | settled, rewind | end, rewind | settled, off | end, off |\n|---|---|---|---|---|---|---|---|---|\n",
+    let mut md = format!(
+        "\nHeld-direction cells `motion+rewind` misses from the segment's start (`end > {TOLERANCE} x start`), \
+         `|U_b^T e_b|` at the segment's start, its first settled window and its end, with and without (`off`) protection; \
+         the first hold of the class after the segment's start, and the error at the start of the window that first held it (before the rewind):\n\n\
+         | estimator | seed | segment | block | start | settled, rewind | end, rewind | settled, off | end, off | first hold - start (s) | at first hold - W |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let off = |r: &SegmentRecord| {
         records.iter().find(|o| {
@@ -385,9 +406,13 @@ fn rewind_misses(records: &[SegmentRecord]) -> String {
                 .map_or(("-".into(), "-".into()), |(a, e)| {
                     (format!("{a:.3e}"), format!("{e:.3e}"))
                 });
+            let hold = r
+                .first_hold_t
+                .map_or("-".into(), |t| format!("{:.2}", t - r.start_t));
+            let before = r.held_hold_window_start[b].map_or("-".into(), |e| format!("{e:.3e}"));
             let _ = writeln!(
                 md,
-                "| {} | {} | {} | {block} | {start:.3e} | {settled:.3e} | {end:.3e} | {off_settled} | {off_end} |",
+                "| {} | {} | {} | {block} | {start:.3e} | {settled:.3e} | {end:.3e} | {off_settled} | {off_end} | {hold} | {before} |",
                 r.estimator, r.seed, r.class
             );
         }
@@ -674,6 +699,8 @@ mod tests {
             held_start: [None, Some(start[1]), None],
             held_settled: [None, Some(2.0 * start[1]), None],
             held_end: [None, Some(end[1]), None],
+            first_hold_t: Some(21.9),
+            held_hold_window_start: [None, Some(1.5 * start[1]), None],
             moved_sigmas: [0.5, 1.0, 2.0],
             flagged_block: None,
         }
@@ -724,16 +751,25 @@ mod tests {
         let records = [
             record("off", [1.0, 2.0, 1.0], [1.0, 0.9, 1.0]),
             record("motion+rewind", [1.0, 2.0, 1.0], [1.0, 2.3, 1.0]),
+            // Seed 2 ends at 2.5 but was not run without protection: `-` for off. Seed 3 ends
+            // at 2.1, within 1.1 x 2.0: not listed.
             SegmentRecord {
                 seed: 2,
-                ..record("motion+rewind", [1.0, 2.0, 1.0], [1.0, 2.2, 1.0])
+                ..record("motion+rewind", [1.0, 2.0, 1.0], [1.0, 2.5, 1.0])
+            },
+            SegmentRecord {
+                seed: 3,
+                ..record("motion+rewind", [1.0, 2.0, 1.0], [1.0, 2.1, 1.0])
             },
         ];
         let md = rewind_misses(&records);
         let rows: Vec<&str> = md.lines().filter(|l| l.starts_with("| msckf")).collect();
         assert_eq!(
             rows,
-            ["| msckf | 1 | one-axis-rotation | translation | 2.000e0 | 4.000e0 | 2.300e0 | 4.000e0 | 9.000e-1 |"],
+            [
+                "| msckf | 1 | one-axis-rotation | translation | 2.000e0 | 4.000e0 | 2.300e0 | 4.000e0 | 9.000e-1 | 1.40 | 3.000e0 |",
+                "| msckf | 2 | one-axis-rotation | translation | 2.000e0 | 4.000e0 | 2.500e0 | - | - | 1.40 | 3.000e0 |"
+            ],
             "{md}"
         );
     }
@@ -848,6 +884,9 @@ mod tests {
             (Some(1.0), Some(3.0), Some(2.0))
         );
         assert_eq!(r.held_start[0], None);
+        // The motion hold at 1.6 s; its window (0.5 s) starts at 1.1 s: the estimate at 1.0 s.
+        assert_eq!(r.first_hold_t, Some(1.6));
+        assert_eq!(r.held_hold_window_start[1], Some(1.0));
         // No estimate samples: no sigma.
         assert!(r.moved_sigmas[1].is_nan());
         assert_eq!(r.flagged_block.as_deref(), Some("rotation"));

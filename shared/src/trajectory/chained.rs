@@ -237,7 +237,13 @@ pub enum ChainError {
     BadRange { field: String, range: [f64; 2] },
     /// A segment's primitive cannot be built.
     Motion(MotionConfigError),
+    /// The chain would take more than [`MAX_STEPS`] integration steps of `step_s` (a bound on the
+    /// memory and time one chain may take).
+    TooManySteps { steps: f64, step_s: f64 },
 }
+
+/// The most integration steps one chain may take: 1e8 (about 28 hours at the default 1 ms step).
+pub const MAX_STEPS: f64 = 1e8;
 
 impl fmt::Display for ChainError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -255,6 +261,10 @@ impl fmt::Display for ChainError {
                 range[0], range[1]
             ),
             Self::Motion(e) => e.fmt(f),
+            Self::TooManySteps { steps, step_s } => write!(
+                f,
+                "the chain would take {steps:.3e} integration steps of `step_s` = {step_s} s, more than {MAX_STEPS:e}: raise `step_s` or shorten the segments"
+            ),
         }
     }
 }
@@ -416,6 +426,13 @@ impl ChainedTrajectory {
             start = end + config.blend_s;
         }
         let end = pieces.last().map_or(0.0, |p| p.end);
+        let steps = end / config.step_s;
+        if steps > MAX_STEPS {
+            return Err(ChainError::TooManySteps {
+                steps,
+                step_s: config.step_s,
+            });
+        }
         let first = pieces[0].primitive.kinematics(0.0);
         let laws = Laws {
             dv: vec![Vec3::zeros(); pieces.len() - 1],
@@ -729,5 +746,15 @@ mod tests {
             "chain parameter `ranges.speed` must be [low, high] with 0 < low <= high, got [1, 0.5]"
         );
         assert!(toml::from_str::<ChainConfig>("blend = 1.0").is_err());
+        // A step so small the chain would not fit in memory: refused before integrating.
+        let tiny = ChainConfig {
+            step_s: 1e-12,
+            ..ChainConfig::default()
+        };
+        let err = ChainedTrajectory::new(&tiny).err().unwrap();
+        assert!(
+            matches!(err, ChainError::TooManySteps { .. }) && err.to_string().contains("step_s"),
+            "{err}"
+        );
     }
 }
