@@ -213,7 +213,7 @@ fn a_rotation_after_pure_translation_starts_in_the_blend_and_its_change_point_re
     // Translation and then a rotation about k is a rotation about k over the whole span (the
     // window truth's lattice), so the class starts as soon as the rate about k passes T_rot, and
     // every sub-window of the history holds it: the change point is the history's start, 2 W
-    // back, not t - W. The one case of the primitives where the two differ.
+    // back, not t - W.
     let (chain, data) = chain(&[
         (Motion::PureTranslation, 5.0),
         (Motion::OneAxisRotation, 6.0),
