@@ -165,31 +165,20 @@ fn experiment_monitor_reads_a_scenario_file() {
         .map(|s| s["duration"].as_f64().unwrap())
         .collect();
     assert_eq!(durations, [4.0, 5.0]);
-    std::fs::write(&file, "runs = 1\n[chain]\nrandomise = true\n").unwrap();
-    let bad = vicalib(&[
-        "experiment",
-        "monitor",
-        "--scenario",
-        path(&file),
-        "--out",
-        path(&out),
-    ]);
-    assert!(!bad.status.success());
-    let err = String::from_utf8_lossy(&bad.stderr);
-    assert!(
-        err.contains("fixed.toml") && err.contains(":3") && err.contains("randomise"),
-        "{err}"
-    );
-    // A bad value names the file and the key; `--runs 0` is refused too.
-    for (text, key) in [
-        ("runs = 0\nfirst_seed = 1\n", "runs"),
+    // A TOML error names the file and the line, a bad value the file and the key.
+    for (text, expected) in [
+        (
+            "runs = 1\n[chain]\nrandomise = true\n",
+            ["fixed.toml:3", "randomise"],
+        ),
+        ("runs = 0\nfirst_seed = 1\n", ["fixed.toml", "runs"]),
         (
             "runs = 1\nfirst_seed = 1\n[monitor]\nwindow_s = -1.0\n",
-            "monitor.window_s",
+            ["fixed.toml", "monitor.window_s"],
         ),
         (
             "runs = 1\nfirst_seed = 1\n[chain]\nstep_s = 1e-12\n",
-            "step_s",
+            ["fixed.toml", "step_s"],
         ),
     ] {
         std::fs::write(&file, text).unwrap();
@@ -203,10 +192,11 @@ fn experiment_monitor_reads_a_scenario_file() {
         ]);
         let err = String::from_utf8_lossy(&bad.stderr);
         assert!(
-            !bad.status.success() && err.contains("fixed.toml") && err.contains(key),
+            !bad.status.success() && expected.iter().all(|e| err.contains(e)),
             "{text}: {err}"
         );
     }
+    // `--runs 0` is refused too.
     let zero = vicalib(&["experiment", "monitor", "--runs", "0", "--out", path(&out)]);
     let err = String::from_utf8_lossy(&zero.stderr);
     assert!(!zero.status.success() && err.contains("--runs"), "{err}");
