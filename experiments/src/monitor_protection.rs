@@ -74,9 +74,9 @@ pub struct SegmentRecord {
     /// (its first `motion-held` flag of that class; `None` without one, e.g. protection off).
     #[serde(default)]
     pub first_hold_t: Option<f64>,
-    /// `|U_b^T e_b|` at the last estimate at or before `first_hold_t - window_s`: where the
-    /// window that first held the class starts (the rewind's target when the change point is
-    /// `t - W`), from the same run.
+    /// `|U_b^T e_b|` at the first estimate after `first_hold_t - window_s`: the first state of
+    /// the window that first held the class (the rewind's target when the change point is that
+    /// state), from the same run.
     #[serde(default)]
     pub held_hold_window_start: [Option<f64>; 3],
     /// `|e_b(end) - e_b(start)|` over the estimator's RMS 1-sigma of the block at the start.
@@ -197,7 +197,7 @@ pub fn segment_record(
         .map(|f| f.t)
         .reduce(f64::min);
     let held_hold_window_start = first_hold_t
-        .and_then(|t| run.errors.iter().rev().find(|e| e.t <= t - run.window_s))
+        .and_then(|t| run.errors.iter().find(|e| e.t > t - run.window_s))
         .map_or([None; 3], |e| held(&block_vectors(e)));
     let moved = [0, 1, 2].map(|b| {
         let d: Vec<f64> = v1[b].iter().zip(&v0[b]).map(|(a, c)| a - c).collect();
@@ -382,8 +382,8 @@ fn rewind_misses(records: &[SegmentRecord]) -> String {
     let mut md = format!(
         "\nHeld-direction cells `motion+rewind` misses from the segment's start (`end > {TOLERANCE} x start`), \
          `|U_b^T e_b|` at the segment's start, its first settled window and its end, with and without (`off`) protection; \
-         the first hold of the class after the segment's start, and the error at the start of the window that first held it (before the rewind):\n\n\
-         | estimator | seed | segment | block | start | settled, rewind | end, rewind | settled, off | end, off | first hold - start (s) | at first hold - W |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
+         the first hold of the class after the segment's start, and the error at the first state of the window that first held it (before the rewind):\n\n\
+         | estimator | seed | segment | block | start | settled, rewind | end, rewind | settled, off | end, off | first hold - start (s) | at the window's first state |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let off = |r: &SegmentRecord| {
         records.iter().find(|o| {
@@ -884,9 +884,9 @@ mod tests {
             (Some(1.0), Some(3.0), Some(2.0))
         );
         assert_eq!(r.held_start[0], None);
-        // The motion hold at 1.6 s; its window (0.5 s) starts at 1.1 s: the estimate at 1.0 s.
+        // The motion hold at 1.6 s; its window (1.1 s, 1.6 s] starts with the estimate at 1.5 s.
         assert_eq!(r.first_hold_t, Some(1.6));
-        assert_eq!(r.held_hold_window_start[1], Some(1.0));
+        assert_eq!(r.held_hold_window_start[1], Some(3.0));
         // No estimate samples: no sigma.
         assert!(r.moved_sigmas[1].is_nan());
         assert_eq!(r.flagged_block.as_deref(), Some("rotation"));
