@@ -74,11 +74,10 @@ pub struct SegmentRecord {
     /// (its first `motion-held` flag of that class; `None` without one, e.g. protection off).
     #[serde(default)]
     pub first_hold_t: Option<f64>,
-    /// `|U_b^T e_b|` at the first estimate after `first_hold_t - window_s`: the first state of
-    /// the window that first held the class (the rewind's target when the change point is that
-    /// state), from the same run.
+    /// The time of the estimate the first rewind inside the segment went back to (its flags'
+    /// `rewound_to`; `None` without a rewind).
     #[serde(default)]
-    pub held_hold_window_start: [Option<f64>; 3],
+    pub rewound_to_t: Option<f64>,
     /// `|e_b(end) - e_b(start)|` over the estimator's RMS 1-sigma of the block at the start.
     pub moved_sigmas: [f64; 3],
     /// The block of the information detector's weakest flag in the segment.
@@ -196,9 +195,12 @@ pub fn segment_record(
         .filter(|f| f.source == FlagSource::Motion(class) && f.t >= start_t && f.t <= end_t)
         .map(|f| f.t)
         .reduce(f64::min);
-    let held_hold_window_start = first_hold_t
-        .and_then(|t| run.errors.iter().find(|e| e.t > t - run.window_s))
-        .map_or([None; 3], |e| held(&block_vectors(e)));
+    let rewound_to_t = run
+        .flags
+        .iter()
+        .filter(|f| f.source == FlagSource::Rewound(class) && f.t >= start_t && f.t <= end_t)
+        .min_by(|a, b| a.t.total_cmp(&b.t))
+        .and_then(|f| f.rewound_to);
     let moved = [0, 1, 2].map(|b| {
         let d: Vec<f64> = v1[b].iter().zip(&v0[b]).map(|(a, c)| a - c).collect();
         norm(&d) / sigma[b]
@@ -217,7 +219,7 @@ pub fn segment_record(
         held_settled: held(&vs),
         held_end: held(&v1),
         first_hold_t,
-        held_hold_window_start,
+        rewound_to_t,
         moved_sigmas: moved,
         flagged_block: weakest.map(|f| f.block.name().to_string()),
     })
@@ -382,8 +384,8 @@ fn rewind_misses(records: &[SegmentRecord]) -> String {
     let mut md = format!(
         "\nHeld-direction cells `motion+rewind` misses from the segment's start (`end > {TOLERANCE} x start`), \
          `|U_b^T e_b|` at the segment's start, its first settled window and its end, with and without (`off`) protection; \
-         the first hold of the class after the segment's start, and the error at the first state of the window that first held it (before the rewind):\n\n\
-         | estimator | seed | segment | block | start | settled, rewind | end, rewind | settled, off | end, off | first hold - start (s) | at the window's first state |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
+         the first hold of the class after the segment's start and the estimate the rewind went back to, in s from the segment's start:\n\n\
+         | estimator | seed | segment | block | start | settled, rewind | end, rewind | settled, off | end, off | first hold - start (s) | rewound to - start (s) |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let off = |r: &SegmentRecord| {
         records.iter().find(|o| {
@@ -409,10 +411,12 @@ fn rewind_misses(records: &[SegmentRecord]) -> String {
             let hold = r
                 .first_hold_t
                 .map_or("-".into(), |t| format!("{:.2}", t - r.start_t));
-            let before = r.held_hold_window_start[b].map_or("-".into(), |e| format!("{e:.3e}"));
+            let back = r
+                .rewound_to_t
+                .map_or("-".into(), |t| format!("{:.2}", t - r.start_t));
             let _ = writeln!(
                 md,
-                "| {} | {} | {} | {block} | {start:.3e} | {settled:.3e} | {end:.3e} | {off_settled} | {off_end} | {hold} | {before} |",
+                "| {} | {} | {} | {block} | {start:.3e} | {settled:.3e} | {end:.3e} | {off_settled} | {off_end} | {hold} | {back} |",
                 r.estimator, r.seed, r.class
             );
         }
@@ -700,7 +704,7 @@ mod tests {
             held_settled: [None, Some(2.0 * start[1]), None],
             held_end: [None, Some(end[1]), None],
             first_hold_t: Some(21.9),
-            held_hold_window_start: [None, Some(1.5 * start[1]), None],
+            rewound_to_t: Some(20.3),
             moved_sigmas: [0.5, 1.0, 2.0],
             flagged_block: None,
         }
@@ -767,8 +771,8 @@ mod tests {
         assert_eq!(
             rows,
             [
-                "| msckf | 1 | one-axis-rotation | translation | 2.000e0 | 4.000e0 | 2.300e0 | 4.000e0 | 9.000e-1 | 1.40 | 3.000e0 |",
-                "| msckf | 2 | one-axis-rotation | translation | 2.000e0 | 4.000e0 | 2.500e0 | - | - | 1.40 | 3.000e0 |"
+                "| msckf | 1 | one-axis-rotation | translation | 2.000e0 | 4.000e0 | 2.300e0 | 4.000e0 | 9.000e-1 | 1.40 | -0.20 |",
+                "| msckf | 2 | one-axis-rotation | translation | 2.000e0 | 4.000e0 | 2.500e0 | - | - | 1.40 | -0.20 |"
             ],
             "{md}"
         );
@@ -845,8 +849,10 @@ mod tests {
             information,
             prior_information: 10.0,
             source,
+            rewound_to: None,
         };
         let motion = FlagSource::Motion(Motion::OneAxisRotation);
+        let rewound = FlagSource::Rewound(Motion::OneAxisRotation);
         let flags = [
             flag(
                 1.5,
@@ -855,6 +861,19 @@ mod tests {
                 0.5,
             ),
             flag(1.6, CalibrationBlock::Translation, motion, 0.0),
+            InformationFlag {
+                rewound_to: Some(0.95),
+                ..flag(1.7, CalibrationBlock::Translation, rewound, 1e-3)
+            },
+            InformationFlag {
+                rewound_to: Some(0.5),
+                ..flag(
+                    1.8,
+                    CalibrationBlock::Translation,
+                    FlagSource::Rewound(Motion::CircularPlanar),
+                    1e-3,
+                )
+            },
             flag(
                 3.0,
                 CalibrationBlock::TimeOffset,
@@ -884,9 +903,10 @@ mod tests {
             (Some(1.0), Some(3.0), Some(2.0))
         );
         assert_eq!(r.held_start[0], None);
-        // The motion hold at 1.6 s; its window (1.1 s, 1.6 s] starts with the estimate at 1.5 s.
+        // The motion hold at 1.6 s, the rewind at 1.7 s back to 0.95 s (flags of other
+        // classes or outside the segment do not count).
         assert_eq!(r.first_hold_t, Some(1.6));
-        assert_eq!(r.held_hold_window_start[1], Some(3.0));
+        assert_eq!(r.rewound_to_t, Some(0.95));
         // No estimate samples: no sigma.
         assert!(r.moved_sigmas[1].is_nan());
         assert_eq!(r.flagged_block.as_deref(), Some("rotation"));

@@ -140,6 +140,7 @@ mod tests {
             information: 0.0,
             prior_information: 1.0,
             source: Default::default(),
+            rewound_to: None,
         };
         let basis = HeldBasis::new(&[flag], 3).unwrap();
         assert_eq!(basis.held_indices(), vec![9]);

@@ -180,6 +180,8 @@ fn rewinds(data: &Dataset) -> Vec<(f64, f64, crate::state::Calibration)> {
         hold.push_state(state, &Rot3::identity());
         if let Some(r) = hold.rewind(t, &drifting(t), None) {
             let tau = hold.classifier().change_point().unwrap();
+            // The snapshots are at the states, so the rewind goes to the change point itself.
+            assert!(r.flags.iter().all(|f| f.rewound_to == Some(tau)), "{r:?}");
             out.push((t, tau, drifting(t).perturbed(r.delta.as_slice())));
         }
     }

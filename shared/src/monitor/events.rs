@@ -229,6 +229,7 @@ mod tests {
             information,
             prior_information: 100.0,
             source: FlagSource::Information,
+            rewound_to: None,
         }
     }
 
@@ -263,6 +264,7 @@ mod tests {
         // A held direction of the motion at the same times is a stretch of its own.
         let held = InformationFlag {
             source: FlagSource::Motion(Motion::OneAxisRotation),
+            rewound_to: None,
             ..flags[0]
         };
         let both = information_events(&[flags[0], held], 0.1);

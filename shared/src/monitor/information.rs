@@ -237,6 +237,10 @@ pub struct InformationFlag {
     /// The detector that raised it.
     #[serde(default)]
     pub source: FlagSource,
+    /// For a rewind ([`FlagSource::Rewound`]): the time of the estimate it went back to (the
+    /// snapshot at or before the class's change point); `None` for every other flag.
+    #[serde(default)]
+    pub rewound_to: Option<f64>,
 }
 
 /// Eigenvalues (ascending) and unit eigenvectors (columns) of the symmetric part of `m` (faer).
@@ -338,6 +342,7 @@ pub fn weak_directions(
                 information,
                 prior_information: prior,
                 source: FlagSource::Information,
+                rewound_to: None,
             })
         })
         .collect();
@@ -479,6 +484,7 @@ mod tests {
             information: 0.0,
             prior_information: 1.0,
             source: FlagSource::Information,
+            rewound_to: None,
         };
         let flags = [
             flag(CalibrationBlock::Translation, [0.0, 0.6, 0.8]),

@@ -274,6 +274,7 @@ impl MotionHold {
                         information: 0.0,
                         prior_information: u.dot(&(self.reference.information(d.block) * &u)),
                         source: FlagSource::Motion(class.motion),
+                        rewound_to: None,
                     }
                 })
                 .collect(),
@@ -318,6 +319,7 @@ impl MotionHold {
                     InformationFlag {
                         information: along,
                         source: FlagSource::Rewound(class),
+                        rewound_to: Some(then.t),
                         ..*f
                     }
                 })
@@ -481,6 +483,7 @@ mod tests {
         // What each setting holds of an information flag and the motion's.
         let information = InformationFlag {
             source: FlagSource::Information,
+            rewound_to: None,
             ..f
         };
         let count = |hold: Hold, protect: bool| {
@@ -563,6 +566,7 @@ mod tests {
         let record = r.flags[0];
         assert_eq!(r.flags.len(), 1);
         assert_eq!(record.source.reason(), "motion-rewound:one-axis-rotation");
+        assert_eq!(record.rewound_to, Some(then));
         let expected = then_calibration.p_ci.y - calibration.p_ci.y;
         assert!((record.information - expected).abs() < 1e-5, "{record:?}");
         // Without the option, no history and no rewind.

@@ -257,6 +257,7 @@ mod tests {
             information: 0.0,
             prior_information: 1.0,
             source: Default::default(),
+            rewound_to: None,
         };
         let flags = [flag(0.5, [1.0, 0.0, 0.0]), flag(2.5, [0.0, -1.0, 0.0])];
         let translation = CalibrationBlock::Translation;
