@@ -860,19 +860,36 @@ mod tests {
                 FlagSource::Information,
                 0.5,
             ),
+            // Holds and rewinds of the class before the segment, of another class inside it, and
+            // a second rewind of the class inside it: none of them count.
+            flag(0.9, CalibrationBlock::Translation, motion, 0.0),
+            InformationFlag {
+                rewound_to: Some(0.1),
+                ..flag(0.8, CalibrationBlock::Translation, rewound, 1e-3)
+            },
+            flag(
+                1.2,
+                CalibrationBlock::Translation,
+                FlagSource::Motion(Motion::CircularPlanar),
+                0.0,
+            ),
+            InformationFlag {
+                rewound_to: Some(0.4),
+                ..flag(
+                    1.65,
+                    CalibrationBlock::Translation,
+                    FlagSource::Rewound(Motion::CircularPlanar),
+                    1e-3,
+                )
+            },
             flag(1.6, CalibrationBlock::Translation, motion, 0.0),
             InformationFlag {
                 rewound_to: Some(0.95),
                 ..flag(1.7, CalibrationBlock::Translation, rewound, 1e-3)
             },
             InformationFlag {
-                rewound_to: Some(0.5),
-                ..flag(
-                    1.8,
-                    CalibrationBlock::Translation,
-                    FlagSource::Rewound(Motion::CircularPlanar),
-                    1e-3,
-                )
+                rewound_to: Some(1.2),
+                ..flag(1.9, CalibrationBlock::Translation, rewound, 1e-3)
             },
             flag(
                 3.0,
@@ -903,8 +920,8 @@ mod tests {
             (Some(1.0), Some(3.0), Some(2.0))
         );
         assert_eq!(r.held_start[0], None);
-        // The motion hold at 1.6 s, the rewind at 1.7 s back to 0.95 s (flags of other
-        // classes or outside the segment do not count).
+        // The class's first hold inside the segment at 1.6 s, its first rewind there at 1.7 s,
+        // back to 0.95 s.
         assert_eq!(r.first_hold_t, Some(1.6));
         assert_eq!(r.rewound_to_t, Some(0.95));
         // No estimate samples: no sigma.

@@ -238,7 +238,8 @@ pub struct InformationFlag {
     #[serde(default)]
     pub source: FlagSource,
     /// For a rewind ([`FlagSource::Rewound`]): the time of the estimate it went back to (the
-    /// snapshot at or before the class's change point); `None` for every other flag.
+    /// snapshot at or before the class's change point, or the oldest one kept when none is that
+    /// old); `None` for every other flag.
     #[serde(default)]
     pub rewound_to: Option<f64>,
 }

@@ -569,6 +569,25 @@ mod tests {
         assert_eq!(record.rewound_to, Some(then));
         let expected = then_calibration.p_ci.y - calibration.p_ci.y;
         assert!((record.information - expected).abs() < 1e-5, "{record:?}");
+        // An estimator whose first estimate comes after the change point: the rewind goes to
+        // that first estimate, and says so.
+        let mut late = MotionHold::for_estimator(&config, &data.sensor, false, estimated).unwrap();
+        let mut first = None;
+        let mut went_to = Vec::new();
+        for s in states(&data) {
+            late.push_imu_until(&data.imu, s.t);
+            late.push_state(s, &Rot3::identity());
+            if s.t < 0.5 {
+                continue;
+            }
+            first.get_or_insert(s.t);
+            let (calibration, p) = estimate(s.t);
+            if let Some(r) = late.rewind(s.t, &calibration, Some(&p)) {
+                went_to.extend(r.flags.iter().map(|f| f.rewound_to));
+            }
+        }
+        assert!(first.unwrap() > then);
+        assert_eq!(went_to, [first]);
         // Without the option, no history and no rewind.
         let plain = InformationMonitorConfig {
             rewind: false,
