@@ -341,8 +341,9 @@ pub fn run_monitor_experiment(
         .collect::<Option<_>>()
         .ok_or_else(|| {
             format!(
-                "monitor: seeds {} .. {} + {runs} - 1 pass the largest seed",
-                scenario.first_seed, scenario.first_seed
+                "monitor: first seed {} with {runs} runs passes the largest seed, {}",
+                scenario.first_seed,
+                u64::MAX
             )
         })?;
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;

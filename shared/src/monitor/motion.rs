@@ -206,8 +206,9 @@ pub(super) fn global_accelerations(imu: &[ImuSample], states: &[StateSample]) ->
 /// Classifies one window: `imu` the IMU samples in it, `states` the states in it (at least two,
 /// ascending in time; the last one's biases correct the IMU). `None` with fewer than two states or
 /// no IMU sample. The class is the first of the module table (the two constant-rate rows in the
-/// order of their residuals) whose whole-window rule holds and which holds on every sub-window too ([`super::edges`]; a class failing there gives way to the
-/// next one up the lattice, the last resort `random`).
+/// order of their residuals) whose whole-window rule holds and which holds on every sub-window
+/// too ([`super::edges`]; a class failing there gives way to the next one up the lattice, the
+/// last resort `random`).
 pub fn classify_window(
     imu: &[ImuSample],
     states: &[StateSample],
