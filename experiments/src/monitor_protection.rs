@@ -189,18 +189,15 @@ pub fn segment_record(
         block_vectors(settled),
     );
     let held = |v: &[Vec<f64>; 3]| [0, 1, 2].map(|b| along(&run.held[b], &v[b]));
-    let first_hold_t = run
-        .flags
-        .iter()
-        .filter(|f| f.source == FlagSource::Motion(class) && f.t >= start_t && f.t <= end_t)
-        .map(|f| f.t)
-        .reduce(f64::min);
-    let rewound_to_t = run
-        .flags
-        .iter()
-        .filter(|f| f.source == FlagSource::Rewound(class) && f.t >= start_t && f.t <= end_t)
-        .min_by(|a, b| a.t.total_cmp(&b.t))
-        .and_then(|f| f.rewound_to);
+    // The earliest flag of `source` inside the segment.
+    let first = |source: FlagSource| {
+        run.flags
+            .iter()
+            .filter(|f| f.source == source && f.t >= start_t && f.t <= end_t)
+            .min_by(|a, b| a.t.total_cmp(&b.t))
+    };
+    let first_hold_t = first(FlagSource::Motion(class)).map(|f| f.t);
+    let rewound_to_t = first(FlagSource::Rewound(class)).and_then(|f| f.rewound_to);
     let moved = [0, 1, 2].map(|b| {
         let d: Vec<f64> = v1[b].iter().zip(&v0[b]).map(|(a, c)| a - c).collect();
         norm(&d) / sigma[b]
