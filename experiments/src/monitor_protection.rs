@@ -11,7 +11,10 @@
 //! excluded); the *held-direction* error `|U_b^T e_b|`, `U_b` the unit directions of the block the
 //! segment's class cannot support ([`unsupported_directions`] with the chain's axis and the true
 //! `R_CI`: the same `U_b` for every configuration), also at the first sample after the first
-//! settled window (`start + window_s`, when the classifier has had a whole window of the segment);
+//! settled window (`start + window_s`, when the classifier has had a whole window of the segment)
+//! and at the estimate *in force* at the start, the last at or before it (the calibration changes
+//! only at updates, so that is the estimate the segment starts from; the first one at or after the
+//! start has already taken in the first update inside the segment);
 //! and for every block the change `|e_b(end) - e_b(start)|` over the block's RMS 1-sigma of the
 //! estimator at the start. A cell meets the target when `end <= 1.1 start` ([`TOLERANCE`], the
 //! issue's 10%).
@@ -70,6 +73,10 @@ pub struct SegmentRecord {
     pub held_start: [Option<f64>; 3],
     pub held_settled: [Option<f64>; 3],
     pub held_end: [Option<f64>; 3],
+    /// `|U_b^T e_b|` at the estimate in force at the start: the last at or before it (module
+    /// docs; `None` also without an estimate before the start).
+    #[serde(default)]
+    pub held_in_force: [Option<f64>; 3],
     /// The first time inside the segment the estimator's classifier held the segment's class
     /// (its first `motion-held` flag of that class; `None` without one, e.g. protection off).
     #[serde(default)]
@@ -169,7 +176,9 @@ pub fn segment_record(
     let at = |t: f64| run.errors.iter().find(|e| e.t >= t);
     let first = at(start_t)?;
     let settled = at(start_t + run.window_s)?;
-    let last = run.errors.iter().rev().find(|e| e.t <= end_t)?;
+    let at_or_before = |t: f64| run.errors.iter().rev().find(|e| e.t <= t);
+    let last = at_or_before(end_t)?;
+    let in_force = at_or_before(start_t).map(block_vectors);
     let sigma = run
         .samples
         .iter()
@@ -215,6 +224,7 @@ pub fn segment_record(
         held_start: held(&v0),
         held_settled: held(&vs),
         held_end: held(&v1),
+        held_in_force: in_force.map_or([None; 3], |v| held(&v)),
         first_hold_t,
         rewound_to_t,
         moved_sigmas: moved,
@@ -304,8 +314,8 @@ pub fn run_protection(
 }
 
 /// `(met, cells)` per (estimator, protection): the three blocks' norms, the held directions
-/// from the start, the held directions from the first settled window.
-pub type Fractions = BTreeMap<(String, String), [(usize, usize); 5]>;
+/// from the start, from the first settled window, and from the estimate in force at the start.
+pub type Fractions = BTreeMap<(String, String), [(usize, usize); 6]>;
 
 /// Counts the cells meeting the target.
 pub fn fractions(records: &[SegmentRecord]) -> Fractions {
@@ -324,6 +334,9 @@ pub fn fractions(records: &[SegmentRecord]) -> Fractions {
             {
                 count(3, s, e);
                 count(4, m, e);
+            }
+            if let (Some(f), Some(e)) = (r.held_in_force[b], r.held_end[b]) {
+                count(5, f, e);
             }
         }
     }
@@ -380,9 +393,9 @@ fn of(
 fn rewind_misses(records: &[SegmentRecord]) -> String {
     let mut md = format!(
         "\nHeld-direction cells `motion+rewind` misses from the segment's start (`end > {TOLERANCE} x start`), \
-         `|U_b^T e_b|` at the segment's start, its first settled window and its end, with and without (`off`) protection; \
+         `|U_b^T e_b|` at the estimate in force at the start, the segment's start, its first settled window and its end, with and without (`off`) protection; \
          the first hold of the class after the segment's start and the estimate the rewind went back to, in s from the segment's start:\n\n\
-         | estimator | seed | segment | block | start | settled, rewind | end, rewind | settled, off | end, off | first hold - start (s) | rewound to - start (s) |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
+         | estimator | seed | segment | block | in force | start | settled, rewind | end, rewind | settled, off | end, off | first hold - start (s) | rewound to - start (s) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let off = |r: &SegmentRecord| {
         records.iter().find(|o| {
@@ -405,6 +418,7 @@ fn rewind_misses(records: &[SegmentRecord]) -> String {
                 .map_or(("-".into(), "-".into()), |(a, e)| {
                     (format!("{a:.3e}"), format!("{e:.3e}"))
                 });
+            let in_force = r.held_in_force[b].map_or("-".into(), |v| format!("{v:.3e}"));
             let hold = r
                 .first_hold_t
                 .map_or("-".into(), |t| format!("{:.2}", t - r.start_t));
@@ -413,7 +427,7 @@ fn rewind_misses(records: &[SegmentRecord]) -> String {
                 .map_or("-".into(), |t| format!("{:.2}", t - r.start_t));
             let _ = writeln!(
                 md,
-                "| {} | {} | {} | {block} | {start:.3e} | {settled:.3e} | {end:.3e} | {off_settled} | {off_end} | {hold} | {back} |",
+                "| {} | {} | {} | {block} | {in_force} | {start:.3e} | {settled:.3e} | {end:.3e} | {off_settled} | {off_end} | {hold} | {back} |",
                 r.estimator, r.seed, r.class
             );
         }
@@ -428,8 +442,9 @@ pub fn protection_markdown(records: &[SegmentRecord], converged: &[ConvergenceRo
     let mut md = format!(
         "Cells meeting `end <= {TOLERANCE} x start`, over the degenerate segments of every seed (met / cells). \
          *Held directions*: `|U_b^T e_b|` along the class's unsupported directions, from the segment's start \
-         and from its first settled window:\n\n\
-         | estimator | protection | rotation | translation | time offset | all blocks | held directions | held, from settled |\n|---|---|---|---|---|---|---|---|\n"
+         (the first estimate at or after it), from its first settled window, and from the estimate in force at the start \
+         (the last at or before it):\n\n\
+         | estimator | protection | rotation | translation | time offset | all blocks | held directions | held, from settled | held, from in force |\n|---|---|---|---|---|---|---|---|---|\n"
     );
     for estimator in ESTIMATORS {
         for protection in PROTECTIONS {
@@ -440,13 +455,14 @@ pub fn protection_markdown(records: &[SegmentRecord], converged: &[ConvergenceRo
             let all = (0..3).fold((0, 0), |(m, n), k| (m + row[k].0, n + row[k].1));
             let _ = writeln!(
                 md,
-                "| {estimator} | {protection} | {} | {} | {} | {} | {} | {} |",
+                "| {estimator} | {protection} | {} | {} | {} | {} | {} | {} | {} |",
                 cell(row[0]),
                 cell(row[1]),
                 cell(row[2]),
                 cell(all),
                 cell(row[3]),
-                cell(row[4])
+                cell(row[4]),
+                cell(row[5])
             );
         }
     }
@@ -700,6 +716,7 @@ mod tests {
             held_start: [None, Some(start[1]), None],
             held_settled: [None, Some(2.0 * start[1]), None],
             held_end: [None, Some(end[1]), None],
+            held_in_force: [None, Some(start[1]), None],
             first_hold_t: Some(21.9),
             rewound_to_t: Some(20.3),
             moved_sigmas: [0.5, 1.0, 2.0],
@@ -711,8 +728,11 @@ mod tests {
     fn fractions_count_cells_within_ten_percent_and_only_held_blocks_along_directions() {
         let records = [
             // 1.1 meets (boundary), 1.11 fails, 0.5 meets; held: 1.11 fails from the start, meets
-            // from the settled window (2.0).
-            record("motion", [1.0, 2.0, 1.0], [1.1, 2.22, 0.5]),
+            // from the settled window (2.0) and from the estimate in force at the start (2.1).
+            SegmentRecord {
+                held_in_force: [None, Some(2.1), None],
+                ..record("motion", [1.0, 2.0, 1.0], [1.1, 2.22, 0.5])
+            },
             record("off", [1.0; 3], [0.9; 3]),
             // Held: 1.0 from the start, 0.5 from the settled window.
             record("motion+rewind", [1.0, 2.0, 1.0], [1.0, 2.0, 0.9]),
@@ -720,14 +740,14 @@ mod tests {
         let f = fractions(&records);
         assert_eq!(
             f[&("msckf".to_string(), "motion+rewind".to_string())],
-            [(1, 1); 5]
+            [(1, 1); 6]
         );
         let motion = f[&("msckf".to_string(), "motion".to_string())];
-        assert_eq!(motion, [(1, 1), (0, 1), (1, 1), (0, 1), (1, 1)]);
-        assert_eq!(f[&("msckf".to_string(), "off".to_string())], [(1, 1); 5]);
+        assert_eq!(motion, [(1, 1), (0, 1), (1, 1), (0, 1), (1, 1), (1, 1)]);
+        assert_eq!(f[&("msckf".to_string(), "off".to_string())], [(1, 1); 6]);
         let md = protection_markdown(&records, &[]);
         assert!(
-            md.contains("| msckf | motion | 1/1 (1.00) | 0/1 (0.00) | 1/1 (1.00) | 2/3 (0.67) | 0/1 (0.00) | 1/1 (1.00) |"),
+            md.contains("| msckf | motion | 1/1 (1.00) | 0/1 (0.00) | 1/1 (1.00) | 2/3 (0.67) | 0/1 (0.00) | 1/1 (1.00) | 1/1 (1.00) |"),
             "{md}"
         );
         assert!(
@@ -768,8 +788,8 @@ mod tests {
         assert_eq!(
             rows,
             [
-                "| msckf | 1 | one-axis-rotation | translation | 2.000e0 | 4.000e0 | 2.300e0 | 4.000e0 | 9.000e-1 | 1.40 | -0.20 |",
-                "| msckf | 2 | one-axis-rotation | translation | 2.000e0 | 4.000e0 | 2.500e0 | - | - | 1.40 | -0.20 |"
+                "| msckf | 1 | one-axis-rotation | translation | 2.000e0 | 2.000e0 | 4.000e0 | 2.300e0 | 4.000e0 | 9.000e-1 | 1.40 | -0.20 |",
+                "| msckf | 2 | one-axis-rotation | translation | 2.000e0 | 2.000e0 | 4.000e0 | 2.500e0 | - | - | 1.40 | -0.20 |"
             ],
             "{md}"
         );
@@ -917,6 +937,19 @@ mod tests {
             (Some(1.0), Some(3.0), Some(2.0))
         );
         assert_eq!(r.held_start[0], None);
+        // In force at the start: the estimate at the start itself (1); without one there, the
+        // last before it (0.9 s: 9) while the start's is the first after it (1.5 s: 3); none when
+        // the estimates begin inside the segment.
+        assert_eq!(r.held_in_force[1], Some(1.0));
+        let gap = [errors[0], errors[2], errors[3], errors[4]];
+        let view_of = |errors| RunView { errors, ..view };
+        let r_gap = segment_record((4, "msckf", "motion"), span, &view_of(&gap)).unwrap();
+        assert_eq!(
+            (r_gap.held_in_force[1], r_gap.held_start[1]),
+            (Some(9.0), Some(3.0))
+        );
+        let r_late = segment_record((4, "msckf", "motion"), span, &view_of(&errors[2..])).unwrap();
+        assert_eq!(r_late.held_in_force, [None; 3]);
         // The class's first hold inside the segment at 1.6 s, its first rewind there at 1.7 s,
         // back to 0.95 s.
         assert_eq!(r.first_hold_t, Some(1.6));

@@ -32,6 +32,7 @@ use crate::dataset::Frame;
 use crate::geometry::{log_so3, Rot3, Vec3};
 use crate::imu::ImuSample;
 use crate::sensors::PinholeRadtan;
+use crate::stats::median;
 use nalgebra::Matrix3;
 use std::collections::VecDeque;
 use std::fmt;
@@ -226,12 +227,6 @@ fn epipolar_rotation(
             let angle = |r: &Rot3| log_so3(&(rotation_only.inverse() * r)).norm();
             angle(x).total_cmp(&angle(y))
         })
-}
-
-fn median(values: &[f64]) -> f64 {
-    let mut v = values.to_vec();
-    v.sort_by(f64::total_cmp);
-    v.get(v.len() / 2).copied().unwrap_or(0.0)
 }
 
 /// The camera rate between two frames from their unit bearings `(id, b)` in {C} (module docs,

@@ -17,4 +17,5 @@ pub mod restart;
 pub mod sensors;
 pub mod sim;
 pub mod state;
+pub mod stats;
 pub mod trajectory;

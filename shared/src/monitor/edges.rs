@@ -1,6 +1,5 @@
-//! Edge consistency and the change point (issue #8): a class holds on a window only when its
-//! defining statistics hold on every sub-window too, judged against the whole window's fit with the
-//! same thresholds; and, when a class starts, how far back the motion has satisfied it.
+//! Edge consistency (issue #8): a class holds on a window only when its defining statistics hold
+//! on every sub-window too, judged against the whole window's fit with the same thresholds.
 //!
 //! Whole-window statistics dilute a short deviation: a window whose oldest part still holds the
 //! tail of the previous motion (or whose newest part holds the start of the next) passes the
@@ -32,15 +31,10 @@
 //! translating part joined to a rotation about `k` is a rotation about `k`) -> `random`;
 //! `circular-planar` / `constant-rate-accel` -> `one-axis-rotation` -> `random`;
 //! `one-axis-translation-two-axis-rotation` -> `random`.
+
 //!
-//! **Change point.** When a class starts at `t`, [`change_point`] gives the earliest state time
-//! `tau` of a bounded history such that every sub-window in `[tau, t]` holds the class fitted on
-//! the current window (the same test). With the edge rule every sub-window of the current window
-//! holds it, so `tau` is at or near `t - W` (not exactly bounded by it: the window's first
-//! sub-window also takes the IMU samples before its first state, the history's does not). In the
-//! cases measured (the unit tests, the chained scenario) the class starts one state after the
-//! previous window failed, and `tau` equals `t - W`: the gain over the earlier `t - W` rewind
-//! comes from the later start of the class, not from a search reaching further back.
+//! The change point, where the motion started satisfying a class, is searched with the same
+//! sub-window test ([`super::change_point`]).
 
 use super::motion::{global_accelerations, moments, spread, StateSample, Thresholds};
 use crate::geometry::{Mat3, Vec3};
@@ -172,7 +166,7 @@ impl Fit {
     }
 
     /// Whether the sub-window of `states[j ..= j + SUB_WINDOW_INTERVALS]` holds the class.
-    fn holds_on_sub_window(
+    pub(super) fn holds_on_sub_window(
         &self,
         imu: &[ImuSample],
         states: &[StateSample],
@@ -203,24 +197,4 @@ impl Fit {
         let n = (states.len() + 1).saturating_sub(SUB_WINDOW_INTERVALS + 1);
         (0..n).all(|j| self.holds_on_sub_window(imu, states, j, th))
     }
-}
-
-/// The change point of `fit` over the history `imu`, `states` (ascending, ending at the current
-/// state): the earliest state time `tau` such that every sub-window from `tau` to the last state
-/// holds the class (module docs); the first state's time when all do, or with too few states for
-/// one sub-window. `None` when the newest sub-window fails or without states.
-pub fn change_point(
-    fit: &Fit,
-    imu: &[ImuSample],
-    states: &[StateSample],
-    th: &Thresholds,
-) -> Option<f64> {
-    let Some(last) = states.len().checked_sub(SUB_WINDOW_INTERVALS + 1) else {
-        return states.first().map(|s| s.t);
-    };
-    let earliest = (0..=last)
-        .rev()
-        .take_while(|&j| fit.holds_on_sub_window(imu, states, j, th))
-        .last()?;
-    Some(states[earliest].t)
 }

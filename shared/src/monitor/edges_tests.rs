@@ -85,7 +85,8 @@ fn a_rotation_after_random_motion_is_called_only_once_the_tail_has_faded_and_sta
     let degenerate = |c: &Classification| c.motion != Motion::Random;
     let (first, class, tau) = *line.iter().find(|(_, c, _)| degenerate(c)).unwrap();
     // Measured (seed 3): tail 5.356 s, segment start 5.5 s, first call 6.8 s (window start 5.3 s),
-    // tau 5.3 s; the class leaves 0.2 s after the segment's end (11.7 s against 11.5 s).
+    // tau 5.4 s (5.3 s within the thresholds alone, change_point.rs); the class leaves 0.2 s after
+    // the segment's end (11.7 s against 11.5 s).
     println!("tail {tail:.3}, start {start:.3}; first {first:.3} {class:?}, tau {tau:.3}");
     assert_eq!(class.motion, Motion::OneAxisRotation);
     assert!(class.axis.unwrap().angle(&k) < 0.01, "{class:?}");
@@ -93,12 +94,13 @@ fn a_rotation_after_random_motion_is_called_only_once_the_tail_has_faded_and_sta
     // which the RMS may still pass) and one state (0.1 s).
     assert!(first - config.window_s >= tail - 0.3, "{first} {tail}");
     assert!(first - start < 2.0, "latency {}", first - start);
-    // The change point: where the tail fell below T_rot, within a sub-window.
-    assert!((tau - tail).abs() <= 0.2, "tau {tau}, tail {tail}");
+    // The change point: within one state (0.1 s) of the segment's start, where the tail fades
+    // to the gyro's noise level; not where it fell below T_rot (0.14 s before the start).
     assert!(
-        tau <= start + 0.1 && tau >= start - 0.5,
+        (tau - start).abs() <= 0.1 + 1e-9,
         "tau {tau}, start {start}"
     );
+    assert!(tau > tail + 0.01, "tau {tau}, tail {tail}");
     // Degenerate until the next random motion starts, and no longer than 0.4 s into its blend.
     let left = line
         .iter()
@@ -135,10 +137,14 @@ fn a_straight_line_after_a_circle_starts_once_the_turn_has_faded_and_the_velocit
         .iter()
         .find(|(t, c, _)| *t > start && c.motion == Motion::StraightLine)
         .unwrap();
-    // Measured (seed 3): tail 5.425 s, segment start 5.5 s, first call 6.9 s, tau 5.4 s.
+    // Measured (seed 3): tail 5.425 s, segment start 5.5 s, first call 6.9 s, tau 5.5 s (5.4 s
+    // within the thresholds alone: the turn's last 0.1 s passes T_rot, not the noise level).
     println!("tail {tail:.3}, start {start:.3}; first {first:.3} {class:?}, tau {tau:.3}");
     assert!(first - config.window_s >= tail - 0.3, "{first} {tail}");
-    assert!((tau - tail).abs() <= 0.2, "tau {tau}, tail {tail}");
+    assert!(
+        tau >= start - 1e-9 && tau <= start + 0.1 + 1e-9,
+        "tau {tau}, start {start}"
+    );
     // Nothing but a rotation about the circle's axis or the line between the circle and the line.
     let k = Vec3::from(chain.plan()[0].parameters.axis).normalize();
     let about_k = |c: &Classification| c.axis.is_some_and(|a| a.angle(&k) < 0.05);
@@ -192,9 +198,9 @@ fn rewinds(data: &Dataset) -> Vec<(f64, f64, crate::state::Calibration)> {
 fn the_rewind_goes_back_to_the_change_point_of_a_rotation_after_random_motion() {
     let (chain, data) = chain(&[(Motion::Random, 5.0), (Motion::OneAxisRotation, 6.0)]);
     let rewinds = rewinds(&data);
-    // One rewind, at the rotation's first hold (6.8 s, test above), to its change point (5.3
-    // s: 0.2 s before the segment's start, where the random motion's tail fell below T_rot), not to
-    // the oldest snapshot of the 3 s history (3.8 s).
+    // One rewind, at the rotation's first hold (6.8 s, test above), to its change point (5.4
+    // s: the state before the segment's start, where the random motion's tail faded to the noise
+    // level), not to the oldest snapshot of the 3 s history (3.8 s).
     assert_eq!(rewinds.len(), 1, "{rewinds:?}");
     let (t, tau, back) = rewinds[0];
     let start = chain.segments()[1].1;

@@ -2,8 +2,8 @@
 //! cannot support.
 //!
 //! - `motion.rs`: the motion classifier over a sliding window of IMU samples and estimated states;
-//! - `edges.rs`: the class must hold on every sub-window too (edge consistency), and the change
-//!   point where the motion started satisfying it;
+//! - `edges.rs`: the class must hold on every sub-window too (edge consistency);
+//! - `change_point.rs`: where the motion started satisfying a class (the rewind's target);
 //! - `directions.rs`: the calibration directions each class cannot support (Table I, Lemmas 1-5 and
 //!   the measured analysis);
 //! - `events.rs`: stretches, events and `degeneracy.csv`;
@@ -18,6 +18,7 @@
 //!
 //! [`RunHistory`]: crate::estimate::RunHistory
 
+pub mod change_point;
 pub mod directions;
 pub mod edges;
 #[cfg(test)]

@@ -113,6 +113,11 @@ pub struct Thresholds {
     pub rate_variation: f64,
     pub velocity: f64,
     pub acceleration: f64,
+    /// The gyro's white noise per sample and axis, `s_g / sqrt(dt)` (rad/s): the noise of a mean
+    /// rate over `n` samples is this over `sqrt(n)` ([`super::change_point`]).
+    pub rate_noise: f64,
+    /// `noise_multiple` of the config: how many noise levels a deviation must pass to count.
+    pub noise_multiple: f64,
 }
 
 impl MotionMonitorConfig {
@@ -146,6 +151,8 @@ impl MotionMonitorConfig {
                 .max(self.velocity_floor),
             acceleration: (k * noise.accel_noise_density / state_dt.sqrt())
                 .max(self.acceleration_floor),
+            rate_noise,
+            noise_multiple: k,
         }
     }
 }

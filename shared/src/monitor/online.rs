@@ -7,7 +7,7 @@
 //! samples in `(t - W, t]` and the states in `[t - W, t]`, and no classification while `t - W`
 //! precedes the first IMU sample. When the class changes (or the first one is given), the monitor
 //! also locates where the motion started satisfying it, the change point `tau`
-//! ([`super::edges::change_point`]) over a history of [`HISTORY_WINDOWS`] windows. The estimator
+//! ([`super::change_point`]) over a history of [`HISTORY_WINDOWS`] windows. The estimator
 //! feeds IMU samples no later than its next state (its current time), so every sample at or
 //! before `newest IMU time - 2 W` can go: memory is bounded by the history (`2 W x` IMU rate
 //! samples, `2 W x` state rate states).
@@ -20,8 +20,8 @@
 
 use std::collections::VecDeque;
 
+use super::change_point::change_point;
 use super::directions::unsupported_directions;
-use super::edges::change_point;
 use super::information::held_basis;
 use super::information::{FlagSource, InformationFlag, InformationMonitorConfig, ReferenceSigmas};
 use super::motion::{classify_fit, Classification, StateSample, Thresholds};

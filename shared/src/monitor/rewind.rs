@@ -2,7 +2,8 @@
 //!
 //! A classification at time `t` describes the whole window `(t - W, t]`, and with the edge rule
 //! ([`super::edges`]) a class starts only once every sub-window of it holds the class, so the
-//! motion has satisfied it since its change point `tau`, at or near `t - W` ([`super::edges::change_point`]).
+//! motion has satisfied it since its change point `tau`, a window or more back
+//! ([`super::change_point`]: within the class's thresholds, then at the gyro's noise level).
 //! When a class starts holding directions `U` (orthonormal, calibration error coordinates
 //! `[theta_c, p_CI, t_d]`), what the motion since `tau` did to the estimate along `U` came from a
 //! motion that cannot support it. The rewind undoes it: with `c(tau)` the estimator's calibration

@@ -131,7 +131,7 @@ pub fn check_motion_hold(
 /// ([`check_rewind`]): the translation error along y (m) at the data's start, at the start of the
 /// window of the first hold (`first held - window_s`, the first sample at or after it), at the
 /// first hold and at the end. The rewind goes back to the class's change point
-/// ([`crate::monitor::edges::change_point`]); the motion being the class from the data's first
+/// ([`crate::monitor::change_point`]); the motion being the class from the data's first
 /// sample, that is the first state, which is also the first hold's window start (the change
 /// point itself: `online.rs`, test `the_rewind_is_made_once_when_the_class_starts_holding_and_undoes_the_window`).
 #[derive(Clone, Copy, Debug, PartialEq)]
