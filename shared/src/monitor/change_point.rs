@@ -8,39 +8,19 @@
 //!    the classes apart (`T_rot` = 0.05 rad/s against a noise term of 0.017 rad/s by default), so
 //!    the fading tail of the previous motion passes them for a while: on the chained scenario
 //!    `tau_0` lay 0.02-0.29 s before the segment's start (docs/MONITOR.md).
-//! 2. **At the gyro's noise level** ([`sharpen`]). The angular rate is the one statistic whose
-//!    noise is known per sample: white, `sigma_w = s_g / sqrt(dt)` per axis, so the mean rate over
-//!    a state interval of `n` samples is good to `sigma_w / sqrt(n)` (0.0005 rad/s for the 40
-//!    samples of an interval at the defaults, a hundredth of `T_rot`). With `w = w_m - b_g` and
-//!    `fit` the current window's mean rate, each state interval `i` from `tau_0` on deviates from
-//!    the class by
+//! 2. **At the gyro's noise level** ([`sharpen`]): the rate test of the edge rule
+//!    ([`super::edges`], "The rate at the gyro's noise level": each state interval's mean rate
+//!    against the fit, within `noise_multiple` times the larger of its noise `sigma_w / sqrt(n)`
+//!    and the span's median deviation), over the state intervals from `tau_0` on. `tau` is the
+//!    state that ends the newest contradicting interval (the estimate there is the last one that
+//!    took in motion outside the class), `tau_0` when none contradicts.
 //!
-//!    ```text
-//!        d_i = |P (mean_i(w) - fit)|,
-//!        P = I - k k^T   for one-axis-rotation about k (the rate along k may vary),
-//!        P = I           for the classes of constant rate (circular-planar, constant-rate-accel;
-//!                        zero rate: static, straight-line, pure-translation),
-//!    ```
-//!
-//!    and contradicts it when `d_i > m max(sigma_w / sqrt(n_i), L)`, `m` the config's
-//!    `noise_multiple` and `L` the median of the `d_i`. The median is the class's own level of
-//!    deviation over the span: the noise on an exact primitive, the motion's departure from the
-//!    primitive on a motion that is only close to it, so that such a motion does not pull the
-//!    change point up to the present. The previous motion's tail covers a minority of the span's
-//!    intervals (a sub-window or two of the 15 of a window), so it does not lift the median.
-//!    `tau` is the state that ends the newest contradicting interval (the estimate there is the
-//!    last one that took in motion outside the class), `tau_0` when none contradicts.
-//!
-//! Velocity and acceleration keep step 1 only: they come from the estimator's states, whose errors
-//! are neither white nor known per state. Classes without a rate rule (`random`,
-//! `one-axis-translation-two-axis-rotation`) keep `tau_0`.
+//! Velocity and acceleration keep step 1 only (no noise-level test, edges.rs), and so do classes
+//! without a rate rule (`random`, `one-axis-translation-two-axis-rotation`).
 
 use super::edges::{Fit, SUB_WINDOW_INTERVALS};
 use super::motion::{StateSample, Thresholds};
-use crate::geometry::{Mat3, Vec3};
 use crate::imu::ImuSample;
-use crate::stats::median;
-use crate::trajectory::Motion;
 
 /// The change point of `fit` over the history `imu`, `states` (module docs): a state time. `None`
 /// when the newest sub-window fails the class or without states.
@@ -72,36 +52,6 @@ pub fn within_thresholds(
         .last()
 }
 
-/// The projection `P` of the rate deviation (module docs); `None` for a class without a rate rule.
-fn rate_projection(fit: &Fit) -> Option<Mat3> {
-    match fit.motion {
-        Motion::OneAxisRotation => fit.axis.map(|k| Mat3::identity() - k * k.transpose()),
-        Motion::CircularPlanar
-        | Motion::ConstantRateAccel
-        | Motion::Static
-        | Motion::StraightLine
-        | Motion::PureTranslation => Some(Mat3::identity()),
-        Motion::Random | Motion::OneAxisTranslationTwoAxisRotation => None,
-    }
-}
-
-/// `(d_i, n_i)` of the state interval `(t_i, t_{i+1}]` (module docs); `None` without a sample in it.
-fn rate_deviation(
-    fit: &Fit,
-    project: &Mat3,
-    imu: &[ImuSample],
-    (from, to): (f64, f64),
-) -> Option<(f64, usize)> {
-    let lo = imu.partition_point(|s| s.t <= from);
-    let hi = imu.partition_point(|s| s.t <= to).max(lo);
-    let inside = &imu[lo..hi];
-    let n = inside.len();
-    (n > 0).then(|| {
-        let mean = inside.iter().map(|s| s.w - fit.b_g).sum::<Vec3>() / n as f64;
-        ((project * (mean - fit.mean_rate)).norm(), n)
-    })
-}
-
 /// Step 2: the index of the state that ends the newest state interval from `first` on whose mean
 /// rate contradicts the class at the gyro's noise level (module docs); `first` when none does.
 pub fn sharpen(
@@ -111,32 +61,18 @@ pub fn sharpen(
     first: usize,
     th: &Thresholds,
 ) -> usize {
-    let Some(project) = rate_projection(fit) else {
-        return first;
-    };
-    let deviations: Vec<Option<(f64, usize)>> = states[first..]
-        .windows(2)
-        .map(|pair| rate_deviation(fit, &project, imu, (pair[0].t, pair[1].t)))
-        .collect();
-    let measured: Vec<f64> = deviations.iter().flatten().map(|&(d, _)| d).collect();
-    if measured.is_empty() {
-        return first;
-    }
-    let level = median(&measured);
-    let contradicts = |&(d, n): &(f64, usize)| {
-        d > th.noise_multiple * (th.rate_noise / (n as f64).sqrt()).max(level)
-    };
-    deviations
-        .iter()
-        .rposition(|d| d.as_ref().is_some_and(contradicts))
-        .map_or(first, |i| first + i + 1)
+    let span = &states[first..];
+    let from = imu.partition_point(|s| s.t <= span[0].t);
+    fit.newest_rate_contradiction(&imu[from..], span, th)
+        .map_or(first, |j| first + j)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::Rot3;
+    use crate::geometry::{Rot3, Vec3};
     use crate::state::ImuState;
+    use crate::trajectory::Motion;
 
     const DT: f64 = 0.0025;
 

@@ -25,6 +25,30 @@
 //! window, so each is conservative for the mean over a shorter span. A sub-window without an IMU
 //! sample holds every class (nothing contradicts it).
 //!
+//! **The rate at the gyro's noise level.** The thresholds have physical floors, set to tell the
+//! classes apart (`T_rot` = 0.05 rad/s against a noise term of 0.017 rad/s by default), so the
+//! fading tail of the previous motion, or the first of the next, passes them for a while. The
+//! angular rate is the one statistic whose noise is known per sample: white, `sigma_w = s_g /
+//! sqrt(dt)` per axis, so a mean rate over the `n` samples of a state interval is good to
+//! `sigma_w / sqrt(n)` (0.0005 rad/s for the 40 samples of an interval at the defaults, a hundredth
+//! of `T_rot`). So a class with a rate rule also needs every state interval of the window (and the
+//! samples before its first state) to agree with the fit's mean rate at that level:
+//!
+//! ```text
+//!     d_i = |P (mean_i(w) - fit)| <= m max(sigma_w / sqrt(n_i), L),
+//!     P = I - k k^T   for one-axis-rotation about k (the rate along k may vary),
+//!     P = I           for the classes of constant rate (circular-planar, constant-rate-accel;
+//!                     zero rate: static, straight-line, pure-translation),
+//! ```
+//!
+//! `m` the config's `noise_multiple` and `L` the median of the `d_i` over the span. The median is
+//! the class's own level of deviation: the noise on an exact primitive, the motion's departure from
+//! the primitive on a motion only close to it, so that such a motion is not refused; a tail covers
+//! a minority of the span's intervals (one to three of the 15 of a window), so it does not lift the
+//! median. Velocity and acceleration have no such test: they come from the estimator's states,
+//! whose errors are neither white nor known per state. Added in session 7, after the thresholds'
+//! misses at the seams (docs/MONITOR.md).
+//!
 //! A window that fails is the next class up the lattice (window_truth.rs) whose whole-window rule
 //! and sub-window rule both hold ([`super::motion::classify_window`]): `static` -> `straight-line`
 //! -> `pure-translation` -> `one-axis-rotation` about the top rate eigenvector (a still or
@@ -39,6 +63,7 @@
 use super::motion::{global_accelerations, moments, spread, StateSample, Thresholds};
 use crate::geometry::{Mat3, Vec3};
 use crate::imu::ImuSample;
+use crate::stats::median;
 use crate::trajectory::Motion;
 
 /// State intervals per sub-window: 2, the shortest span that holds two state intervals at the
@@ -47,6 +72,10 @@ use crate::trajectory::Motion;
 /// three states and every `a_G` statistic two intervals, so no sub-window rests on one estimate,
 /// while the span stays short against the 0.5 s transitions of the chained scenario.
 pub const SUB_WINDOW_INTERVALS: usize = 2;
+
+/// The noise floor of the rate test (rad/s) for a gyro without white noise (a noise-free
+/// simulation): far below any real gyro's noise, far above the round-off of a mean rate.
+const ROUND_OFF_RATE: f64 = 1e-9;
 
 /// A class and the whole window's values its sub-windows are judged against (module docs).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -64,6 +93,19 @@ pub struct Fit {
     pub mean_v_g: Vec3,
     /// Mean of `a_G` over the state intervals (`None` without an interval holding IMU samples).
     pub mean_a_g: Option<Vec3>,
+}
+
+/// The projection `P` of the rate deviation (module docs); `None` for a class without a rate rule.
+fn rate_projection(fit: &Fit) -> Option<Mat3> {
+    match fit.motion {
+        Motion::OneAxisRotation => fit.axis.map(|k| Mat3::identity() - k * k.transpose()),
+        Motion::CircularPlanar
+        | Motion::ConstantRateAccel
+        | Motion::Static
+        | Motion::StraightLine
+        | Motion::PureTranslation => Some(Mat3::identity()),
+        Motion::Random | Motion::OneAxisTranslationTwoAxisRotation => None,
+    }
 }
 
 /// The statistics of one span (a sub-window).
@@ -186,8 +228,57 @@ impl Fit {
         self.holds_on(&imu[from..to.max(from)], sub, th)
     }
 
-    /// Whether every sub-window of `imu`, `states` (ascending) holds the class; true with too few
-    /// states for one sub-window.
+    /// `(j, d, n)` per interval of `imu` split at `states` (module docs): `j` the index of the
+    /// state ending it (0 for the samples before the first state, `j + 1` for `(t_j, t_{j+1}]`),
+    /// `d` the deviation of its mean rate, `n` its samples; intervals without a sample left out.
+    /// Empty for a class without a rate rule.
+    fn rate_deviations(
+        &self,
+        imu: &[ImuSample],
+        states: &[StateSample],
+    ) -> Vec<(usize, f64, usize)> {
+        let Some(project) = rate_projection(self) else {
+            return Vec::new();
+        };
+        let ends = states.iter().map(|s| imu.partition_point(|x| x.t <= s.t));
+        let mut from = 0;
+        let mut out = Vec::new();
+        for (j, to) in ends.enumerate() {
+            let inside = &imu[from..to.max(from)];
+            from = to.max(from);
+            if inside.is_empty() {
+                continue;
+            }
+            let n = inside.len();
+            let mean = inside.iter().map(|s| s.w - self.b_g).sum::<Vec3>() / n as f64;
+            out.push((j, (project * (mean - self.mean_rate)).norm(), n));
+        }
+        out
+    }
+
+    /// The index of the state ending the newest interval of `imu`, `states` whose mean rate
+    /// contradicts the class at the gyro's noise level (module docs); `None` when none does or
+    /// the class has no rate rule. Samples after the last state are not looked at.
+    pub(super) fn newest_rate_contradiction(
+        &self,
+        imu: &[ImuSample],
+        states: &[StateSample],
+        th: &Thresholds,
+    ) -> Option<usize> {
+        let deviations = self.rate_deviations(imu, states);
+        let level = median(&deviations.iter().map(|d| d.1).collect::<Vec<_>>());
+        let noise = |n: usize| (th.rate_noise / (n as f64).sqrt()).max(ROUND_OFF_RATE);
+        let bound = |n: usize| th.noise_multiple * noise(n).max(level);
+        deviations
+            .iter()
+            .rev()
+            .find(|&&(_, d, n)| d > bound(n))
+            .map(|&(j, _, _)| j)
+    }
+
+    /// Whether every sub-window of `imu`, `states` (ascending) holds the class, and every state
+    /// interval its rate at the noise level (module docs); true with too few states for one
+    /// sub-window.
     pub fn holds_on_every_sub_window(
         &self,
         imu: &[ImuSample],
@@ -196,5 +287,6 @@ impl Fit {
     ) -> bool {
         let n = (states.len() + 1).saturating_sub(SUB_WINDOW_INTERVALS + 1);
         (0..n).all(|j| self.holds_on_sub_window(imu, states, j, th))
+            && self.newest_rate_contradiction(imu, states, th).is_none()
     }
 }

@@ -84,9 +84,10 @@ fn a_rotation_after_random_motion_is_called_only_once_the_tail_has_faded_and_sta
     let line = online(&data, &config);
     let degenerate = |c: &Classification| c.motion != Motion::Random;
     let (first, class, tau) = *line.iter().find(|(_, c, _)| degenerate(c)).unwrap();
-    // Measured (seed 3): tail 5.356 s, segment start 5.5 s, first call 6.8 s (window start 5.3 s),
-    // tau 5.4 s (5.3 s within the thresholds alone, change_point.rs); the class leaves 0.2 s after
-    // the segment's end (11.7 s against 11.5 s).
+    // Measured (seed 3): tail 5.356 s, segment start 5.5 s, first call 7.0 s (window start 5.5 s;
+    // 6.8 s with the thresholds alone, before the edge rule's rate test at the noise level), tau
+    // 5.5 s (5.3 s within the thresholds alone, change_point.rs); the class leaves 0.1 s after the
+    // segment's end (11.6 s against 11.5 s; 11.7 s with the thresholds alone).
     println!("tail {tail:.3}, start {start:.3}; first {first:.3} {class:?}, tau {tau:.3}");
     assert_eq!(class.motion, Motion::OneAxisRotation);
     assert!(class.axis.unwrap().angle(&k) < 0.01, "{class:?}");
@@ -137,8 +138,9 @@ fn a_straight_line_after_a_circle_starts_once_the_turn_has_faded_and_the_velocit
         .iter()
         .find(|(t, c, _)| *t > start && c.motion == Motion::StraightLine)
         .unwrap();
-    // Measured (seed 3): tail 5.425 s, segment start 5.5 s, first call 6.9 s, tau 5.5 s (5.4 s
-    // within the thresholds alone: the turn's last 0.1 s passes T_rot, not the noise level).
+    // Measured (seed 3): tail 5.425 s, segment start 5.5 s, first call 7.0 s (6.9 s with the
+    // thresholds alone), tau 5.5 s (5.4 s within the thresholds alone: the turn's last 0.1 s
+    // passes T_rot, not the noise level).
     println!("tail {tail:.3}, start {start:.3}; first {first:.3} {class:?}, tau {tau:.3}");
     assert!(first - config.window_s >= tail - 0.3, "{first} {tail}");
     assert!(
@@ -146,8 +148,10 @@ fn a_straight_line_after_a_circle_starts_once_the_turn_has_faded_and_the_velocit
         "tau {tau}, start {start}"
     );
     // Nothing but a rotation about the circle's axis or the line between the circle and the line.
+    // The axis within 0.2 rad, the experiment's tolerance: at 6.9 s the window (5.4, 6.9] holds
+    // only the last 0.1 s of the turn, below T_rot (measured: 0.11 rad off the circle's axis).
     let k = Vec3::from(chain.plan()[0].parameters.axis).normalize();
-    let about_k = |c: &Classification| c.axis.is_some_and(|a| a.angle(&k) < 0.05);
+    let about_k = |c: &Classification| c.axis.is_some_and(|a| a.angle(&k) < 0.2);
     for (t, c, _) in line.iter().filter(|(t, _, _)| *t > 2.0 && *t < first) {
         let rotating = matches!(c.motion, Motion::CircularPlanar | Motion::OneAxisRotation);
         assert!(rotating && about_k(c), "{t}: {c:?}");
@@ -198,13 +202,16 @@ fn rewinds(data: &Dataset) -> Vec<(f64, f64, crate::state::Calibration)> {
 fn the_rewind_goes_back_to_the_change_point_of_a_rotation_after_random_motion() {
     let (chain, data) = chain(&[(Motion::Random, 5.0), (Motion::OneAxisRotation, 6.0)]);
     let rewinds = rewinds(&data);
-    // One rewind, at the rotation's first hold (6.8 s, test above), to its change point (5.4
-    // s: the state before the segment's start, where the random motion's tail faded to the noise
-    // level), not to the oldest snapshot of the 3 s history (3.8 s).
+    // One rewind, at the rotation's first hold (7.0 s, test above), to its change point (5.5 s,
+    // the segment's start, where the random motion's tail faded to the noise level), not to the
+    // oldest snapshot of the 3 s history (4.0 s).
     assert_eq!(rewinds.len(), 1, "{rewinds:?}");
     let (t, tau, back) = rewinds[0];
     let start = chain.segments()[1].1;
-    assert!(tau > t - 2.0 && tau < start, "tau {tau} at {t}");
+    assert!(
+        tau > t - 2.0 && (tau - start).abs() <= 0.1 + 1e-9,
+        "tau {tau} at {t}"
+    );
     assert!(
         (back.p_ci.y - drifting(tau).p_ci.y).abs() < 1e-6,
         "{back:?} {tau}"
@@ -235,10 +242,12 @@ fn a_rotation_after_pure_translation_starts_in_the_blend_and_its_change_point_re
         .iter()
         .find(|(_, c, _)| c.motion != Motion::PureTranslation)
         .unwrap();
-    // Measured (seed 3): first call 5.2 s (the blend runs from 5.0 s), tau 2.2 s.
+    // Measured (seed 3): first call 5.1 s (the blend runs from 5.0 s; 5.2 s with the thresholds
+    // alone: the translation's zero rate is refused at the noise level as soon as the rate ramps
+    // up), tau 2.1 s; the axis 0.027 rad off k, from the 0.1 s of the ramp in the window.
     println!("start {start:.3}; first {first:.3} {class:?}, tau {tau:.3}");
     assert_eq!(class.motion, Motion::OneAxisRotation);
-    assert!(class.axis.unwrap().angle(&k) < 0.01, "{class:?}");
+    assert!(class.axis.unwrap().angle(&k) < 0.05, "{class:?}");
     // Within the 0.5 s blend that ramps the rate up.
     assert!(
         first > start - 0.5 && first <= start,
@@ -256,10 +265,11 @@ fn a_rotation_after_pure_translation_starts_in_the_blend_and_its_change_point_re
     let (t, tau, back) = rewinds[1];
     assert_eq!(t, first);
     assert!(tau < t - w - 1.0, "tau {tau} at {t}");
-    assert!(
-        (back.p_ci.y - drifting(tau).p_ci.y).abs() < 1e-6,
-        "{back:?} {tau}"
-    );
+    // Along the held direction, the class's axis (R_CI the identity): p(t) + u u^T (p(tau) - p(t)).
+    let u = class.axis.unwrap();
+    let (now, then) = (drifting(t).p_ci, drifting(tau).p_ci);
+    let expected = now + u * u.dot(&(then - now));
+    assert!((back.p_ci - expected).norm() < 1e-9, "{back:?} {tau}");
     assert!(
         (back.p_ci.y - drifting(t - w).p_ci.y).abs() > 1e-3,
         "{back:?}"
