@@ -777,6 +777,67 @@ mod tests {
     }
 
     #[test]
+    fn seed_4000s_last_random_segment_turns_about_one_axis_within_t_rot_where_it_is_flagged() {
+        // docs/MONITOR.md, Detection: the false flags in random segments of seeds 4000-4009 are
+        // windows where the random primitive itself turns about one axis, the rate off it below
+        // T_rot. On the noisy IMU and the true states at 10 Hz, every degenerate class called
+        // after a random segment's first second has that property on the true motion.
+        use vicalib_shared::geometry::Mat3;
+        use vicalib_shared::trajectory::Trajectory;
+        let scenario = MonitorScenario::builtin();
+        let chain = ChainedTrajectory::for_seed(&scenario.chain, 4000).unwrap();
+        let data = simulate_seed(&scenario, &chain, 4000).unwrap();
+        let stride = (data.sensor.imu.rate_hz / 10.0).round() as usize;
+        let states: Vec<StateSample> = data
+            .groundtruth
+            .iter()
+            .step_by(stride)
+            .map(|g| StateSample {
+                t: g.t,
+                state: g.state,
+            })
+            .collect();
+        let th =
+            scenario
+                .monitor
+                .thresholds(&data.sensor.imu.noise, 1.0 / data.sensor.imu.rate_hz, 0.1);
+        let segments = chain.segments();
+        let in_random = |t: f64| {
+            segments
+                .iter()
+                .any(|&(m, s, e)| m == Motion::Random && s + 1.0 <= t && t <= e)
+        };
+        let flagged: Vec<(f64, Classification)> = classify_stream(&data.imu, &states, 1.5, &th)
+            .into_iter()
+            .filter(|(t, c)| in_random(*t) && is_degenerate(c.motion))
+            .collect();
+        // Measured: one window, at 74.9 s (14.7 s into the last random segment), a one-axis
+        // rotation; true RMS rate 0.40 rad/s, 0.029 rad/s of it off the axis.
+        println!("{flagged:?}");
+        assert!(!flagged.is_empty());
+        for (t, c) in &flagged {
+            let random = WindowTruth::Label {
+                motion: Motion::Random,
+                axis: None,
+            };
+            assert_eq!(window_truth(&chain, t - 1.5, *t), random, "{t}");
+            assert_eq!(c.motion, Motion::OneAxisRotation, "{t}: {c:?}");
+            let k = c.axis.unwrap();
+            let off = Mat3::identity() - k * k.transpose();
+            let rms = |f: &dyn Fn(Vec3) -> f64| {
+                let n = 600;
+                let sum: f64 = (0..n)
+                    .map(|i| f(chain.kinematics(t - 1.5 * f64::from(i) / f64::from(n)).w_i).powi(2))
+                    .sum();
+                (sum / f64::from(n)).sqrt()
+            };
+            let (off_axis, rate) = (rms(&|w| (off * w).norm()), rms(&|w| w.norm()));
+            println!("{t}: off the axis {off_axis:.4} of {rate:.3} rad/s");
+            assert!(off_axis < th.rotation && rate > 5.0 * th.rotation, "{t}");
+        }
+    }
+
+    #[test]
     fn parts_parse_with_an_error_naming_the_choices() {
         assert_eq!(
             "detection".parse::<MonitorPart>(),

@@ -13,8 +13,9 @@
 //! `R_CI`: the same `U_b` for every configuration), also at the first sample after the first
 //! settled window (`start + window_s`, when the classifier has had a whole window of the segment)
 //! and at the estimate *in force* at the start, the last at or before it (the calibration changes
-//! only at updates, so that is the estimate the segment starts from; the first one at or after the
-//! start has already taken in the first update inside the segment);
+//! only at updates, so that is the estimate the segment starts from; unless an estimate falls on
+//! the start itself, the first one at or after it has already taken in the first update inside
+//! the segment);
 //! and for every block the change `|e_b(end) - e_b(start)|` over the block's RMS 1-sigma of the
 //! estimator at the start. A cell meets the target when `end <= 1.1 start` ([`TOLERANCE`], the
 //! issue's 10%).
@@ -74,7 +75,8 @@ pub struct SegmentRecord {
     pub held_settled: [Option<f64>; 3],
     pub held_end: [Option<f64>; 3],
     /// `|U_b^T e_b|` at the estimate in force at the start: the last at or before it (module
-    /// docs; `None` also without an estimate before the start).
+    /// docs; `None` also without an estimate at or before the start, and in records written
+    /// before the field existed).
     #[serde(default)]
     pub held_in_force: [Option<f64>; 3],
     /// The first time inside the segment the estimator's classifier held the segment's class

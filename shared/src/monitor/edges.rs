@@ -1,5 +1,6 @@
 //! Edge consistency (issue #8): a class holds on a window only when its defining statistics hold
-//! on every sub-window too, judged against the whole window's fit with the same thresholds.
+//! on every sub-window too, judged against the whole window's fit with the same thresholds, and
+//! its angular rate holds on every state interval at the gyro's noise level.
 //!
 //! Whole-window statistics dilute a short deviation: a window whose oldest part still holds the
 //! tail of the previous motion (or whose newest part holds the start of the next) passes the
@@ -45,9 +46,15 @@
 //! the class's own level of deviation: the noise on an exact primitive, the motion's departure from
 //! the primitive on a motion only close to it, so that such a motion is not refused; a tail covers
 //! a minority of the span's intervals (one to three of the 15 of a window), so it does not lift the
-//! median. Velocity and acceleration have no such test: they come from the estimator's states,
-//! whose errors are neither white nor known per state. Added in session 7, after the thresholds'
-//! misses at the seams (docs/MONITOR.md).
+//! median. With white noise `d_i` is itself a 2- or 3-axis norm whose median is 1.2-1.5 times
+//! `sigma_w / sqrt(n)`, so on noisy data the bound is in effect `m L`, 6-8 noise levels. Velocity
+//! and acceleration have no such test: they come from the estimator's states, whose errors are
+//! neither white nor known per state.
+//!
+//! A cost: a window with almost no rotation (below `T_rot`) whose oldest or newest interval holds
+//! a faint turn fails `static`, `straight-line` and `pure-translation` here, and the lattice below
+//! then gives a one-axis rotation about the top rate eigenvector, an axis set by a rate below
+//! `T_rot` (docs/MONITOR.md measures how far off it can be).
 //!
 //! A window that fails is the next class up the lattice (window_truth.rs) whose whole-window rule
 //! and sub-window rule both hold ([`super::motion::classify_window`]): `static` -> `straight-line`
@@ -55,10 +62,9 @@
 //! translating part joined to a rotation about `k` is a rotation about `k`) -> `random`;
 //! `circular-planar` / `constant-rate-accel` -> `one-axis-rotation` -> `random`;
 //! `one-axis-translation-two-axis-rotation` -> `random`.
-
 //!
-//! The change point, where the motion started satisfying a class, is searched with the same
-//! sub-window test ([`super::change_point`]).
+//! The change point, where the motion started satisfying a class, is searched with the sub-window
+//! test and then the rate test ([`super::change_point`]).
 
 use super::motion::{global_accelerations, moments, spread, StateSample, Thresholds};
 use crate::geometry::{Mat3, Vec3};
@@ -106,6 +112,15 @@ fn rate_projection(fit: &Fit) -> Option<Mat3> {
         | Motion::PureTranslation => Some(Mat3::identity()),
         Motion::Random | Motion::OneAxisTranslationTwoAxisRotation => None,
     }
+}
+
+/// One interval's mean rate against the fit ([`Fit::rate_deviations`]).
+struct IntervalDeviation {
+    /// The index of the state that ends the interval.
+    end_state: usize,
+    /// `d_i` (rad/s, module docs).
+    deviation: f64,
+    samples: usize,
 }
 
 /// The statistics of one span (a sub-window).
@@ -228,30 +243,29 @@ impl Fit {
         self.holds_on(&imu[from..to.max(from)], sub, th)
     }
 
-    /// `(j, d, n)` per interval of `imu` split at `states` (module docs): `j` the index of the
-    /// state ending it (0 for the samples before the first state, `j + 1` for `(t_j, t_{j+1}]`),
-    /// `d` the deviation of its mean rate, `n` its samples; intervals without a sample left out.
-    /// Empty for a class without a rate rule.
-    fn rate_deviations(
-        &self,
-        imu: &[ImuSample],
-        states: &[StateSample],
-    ) -> Vec<(usize, f64, usize)> {
+    /// The rate deviation of every interval of `imu` split at `states` (module docs): the samples
+    /// up to the first state, then those of each `(t_{i-1}, t_i]`; intervals without a sample are
+    /// left out. Empty for a class without a rate rule.
+    fn rate_deviations(&self, imu: &[ImuSample], states: &[StateSample]) -> Vec<IntervalDeviation> {
         let Some(project) = rate_projection(self) else {
             return Vec::new();
         };
         let ends = states.iter().map(|s| imu.partition_point(|x| x.t <= s.t));
         let mut from = 0;
         let mut out = Vec::new();
-        for (j, to) in ends.enumerate() {
+        for (end_state, to) in ends.enumerate() {
             let inside = &imu[from..to.max(from)];
             from = to.max(from);
             if inside.is_empty() {
                 continue;
             }
-            let n = inside.len();
-            let mean = inside.iter().map(|s| s.w - self.b_g).sum::<Vec3>() / n as f64;
-            out.push((j, (project * (mean - self.mean_rate)).norm(), n));
+            let samples = inside.len();
+            let mean_rate = inside.iter().map(|s| s.w - self.b_g).sum::<Vec3>() / samples as f64;
+            out.push(IntervalDeviation {
+                end_state,
+                deviation: (project * (mean_rate - self.mean_rate)).norm(),
+                samples,
+            });
         }
         out
     }
@@ -266,20 +280,21 @@ impl Fit {
         th: &Thresholds,
     ) -> Option<usize> {
         let deviations = self.rate_deviations(imu, states);
-        let level = median(&deviations.iter().map(|d| d.1).collect::<Vec<_>>());
+        let level = median(&deviations.iter().map(|d| d.deviation).collect::<Vec<_>>());
         let noise = |n: usize| (th.rate_noise / (n as f64).sqrt()).max(ROUND_OFF_RATE);
         let bound = |n: usize| th.noise_multiple * noise(n).max(level);
         deviations
             .iter()
             .rev()
-            .find(|&&(_, d, n)| d > bound(n))
-            .map(|&(j, _, _)| j)
+            .find(|d| d.deviation > bound(d.samples))
+            .map(|d| d.end_state)
     }
 
-    /// Whether every sub-window of `imu`, `states` (ascending) holds the class, and every state
-    /// interval its rate at the noise level (module docs); true with too few states for one
-    /// sub-window.
-    pub fn holds_on_every_sub_window(
+    /// The edge rule (module docs): whether every sub-window of `imu`, `states` (ascending) holds
+    /// the class and no state interval contradicts its rate at the noise level. With too few
+    /// states for one sub-window only the rate test applies (and with two intervals or fewer it
+    /// passes, the median being the larger deviation).
+    pub fn holds_throughout(
         &self,
         imu: &[ImuSample],
         states: &[StateSample],

@@ -94,6 +94,8 @@ fn a_rotation_after_random_motion_is_called_only_once_the_tail_has_faded_and_sta
     // Called only when the whole window lies after the tail, up to one sub-window (0.2 s, over
     // which the RMS may still pass) and one state (0.1 s).
     assert!(first - config.window_s >= tail - 0.3, "{first} {tail}");
+    // With the rate test at the noise level: only once the window lies inside the segment.
+    assert!(first - config.window_s >= start - 1e-6, "{first} {start}");
     assert!(first - start < 2.0, "latency {}", first - start);
     // The change point: within one state (0.1 s) of the segment's start, where the tail fades
     // to the gyro's noise level; not where it fell below T_rot (0.14 s before the start).
@@ -142,7 +144,7 @@ fn a_straight_line_after_a_circle_starts_once_the_turn_has_faded_and_the_velocit
     // thresholds alone), tau 5.5 s (5.4 s within the thresholds alone: the turn's last 0.1 s
     // passes T_rot, not the noise level).
     println!("tail {tail:.3}, start {start:.3}; first {first:.3} {class:?}, tau {tau:.3}");
-    assert!(first - config.window_s >= tail - 0.3, "{first} {tail}");
+    assert!(first - config.window_s >= start - 1e-6, "{first} {start}");
     assert!(
         tau >= start - 1e-9 && tau <= start + 0.1 + 1e-9,
         "tau {tau}, start {start}"

@@ -28,6 +28,8 @@ pub mod history;
 pub mod information;
 pub mod motion;
 pub mod online;
+#[cfg(test)]
+mod rate_tests;
 pub mod rewind;
 #[cfg(test)]
 mod tests;

@@ -41,10 +41,11 @@
 //! constant `v_I` nearly along the axis gives a nearly constant `a_G`), and the better fit, not the
 //! row order, decides.
 //!
-//! A class is taken only when it also holds on every sub-window of the window ([`super::edges`]);
-//! otherwise the next row of the same rotation count is tried, and after `pure-translation` a
-//! `one-axis-rotation` about the top eigenvector of `S_w` (a window whose rotation sits in one
-//! part of it), before `random`.
+//! A class is taken only when it also holds on every sub-window of the window and its rate on every
+//! state interval at the gyro's noise level (the edge rule, [`super::edges`]); otherwise the next
+//! row of the same rotation count is tried, and after `pure-translation` a `one-axis-rotation`
+//! about the top eigenvector of `S_w` (a window whose rotation sits in one part of it, or is too
+//! faint for `T_rot` but not for the noise level), before `random`.
 //!
 //! Eigen-decompositions are nalgebra's `symmetric_eigen`.
 
@@ -62,7 +63,9 @@ use crate::trajectory::Motion;
 pub struct MotionMonitorConfig {
     /// Length of the sliding window (s).
     pub window_s: f64,
-    /// Multiple of the IMU noise level every threshold is at least.
+    /// Multiple of the IMU noise level every threshold is at least, and of the noise level (or
+    /// the class's median deviation) an interval's mean rate must pass to contradict a class
+    /// (the edge rule's rate test, edges.rs).
     pub noise_multiple: f64,
     /// Floor of the RMS angular rate about an axis that counts as a rotation (rad/s).
     pub rotation_floor: f64,
@@ -106,7 +109,8 @@ pub struct Classification {
     pub axis: Option<Vec3>,
 }
 
-/// The thresholds of the module table, in their units.
+/// The thresholds of the module table, in their units, and the gyro's noise level for the edge
+/// rule's rate test.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Thresholds {
     pub rotation: f64,
@@ -114,7 +118,8 @@ pub struct Thresholds {
     pub velocity: f64,
     pub acceleration: f64,
     /// The gyro's white noise per sample and axis, `s_g / sqrt(dt)` (rad/s): the noise of a mean
-    /// rate over `n` samples is this over `sqrt(n)` ([`super::change_point`]).
+    /// rate over `n` samples is this over `sqrt(n)` (the edge rule's rate test,
+    /// [`super::edges::Fit::holds_throughout`]).
     pub rate_noise: f64,
     /// `noise_multiple` of the config: how many noise levels a deviation must pass to count.
     pub noise_multiple: f64,
@@ -213,9 +218,9 @@ pub(super) fn global_accelerations(imu: &[ImuSample], states: &[StateSample]) ->
 /// Classifies one window: `imu` the IMU samples in it, `states` the states in it (at least two,
 /// ascending in time; the last one's biases correct the IMU). `None` with fewer than two states or
 /// no IMU sample. The class is the first of the module table (the two constant-rate rows in the
-/// order of their residuals) whose whole-window rule holds and which holds on every sub-window
-/// too ([`super::edges`]; a class failing there gives way to the next one up the lattice, the
-/// last resort `random`).
+/// order of their residuals) whose whole-window rule holds and which passes the edge rule too
+/// ([`super::edges`]; a class failing there gives way to the next one up the lattice, the last
+/// resort `random`).
 pub fn classify_window(
     imu: &[ImuSample],
     states: &[StateSample],
@@ -302,7 +307,7 @@ pub fn classify_fit(
         }
         _ => {}
     }
-    let on_every = |f: &Fit| f.holds_on_every_sub_window(imu, states, thresholds);
+    let on_every = |f: &Fit| f.holds_throughout(imu, states, thresholds);
     Some(
         candidates
             .into_iter()

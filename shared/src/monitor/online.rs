@@ -141,9 +141,10 @@ impl OnlineMotionMonitor {
         self.current
     }
 
-    /// The change point of the latest classification's class: the earliest state time of the
-    /// history from which every sub-window holds the class as fitted on the window where it
-    /// started ([`change_point`]; `None` before a class or when none holds).
+    /// The change point of the latest classification's class, located over the history when the
+    /// class started, on its fit there: the earliest state from which every sub-window holds the
+    /// class, moved past the newest state interval whose rate contradicts it at the noise level
+    /// ([`change_point`]; `None` before a class or when none holds).
     pub fn change_point(&self) -> Option<f64> {
         self.current.and(self.since)
     }

@@ -2,8 +2,10 @@
 //!
 //! A classification at time `t` describes the whole window `(t - W, t]`, and with the edge rule
 //! ([`super::edges`]) a class starts only once every sub-window of it holds the class, so the
-//! motion has satisfied it since its change point `tau`, a window or more back
-//! ([`super::change_point`]: within the class's thresholds, then at the gyro's noise level).
+//! motion has satisfied it since its change point `tau`, at or before `t` and typically about a
+//! window back ([`super::change_point`]: within the class's thresholds, then at the gyro's noise
+//! level; the second step judges the history's intervals by the history's median deviation, so it
+//! can land later than the window's start, up to `t` itself).
 //! When a class starts holding directions `U` (orthonormal, calibration error coordinates
 //! `[theta_c, p_CI, t_d]`), what the motion since `tau` did to the estimate along `U` came from a
 //! motion that cannot support it. The rewind undoes it: with `c(tau)` the estimator's calibration
