@@ -591,7 +591,7 @@ fn timeline_plot(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use vicalib_shared::monitor::{classify_stream, StateSample};
+    use vicalib_shared::monitor::{classify_stream, StateSample, Thresholds};
     use vicalib_shared::trajectory::ChainSegment;
 
     fn chain_of(motions: [Motion; 2]) -> ChainedTrajectory {
@@ -697,13 +697,38 @@ mod tests {
         assert_eq!(s.stretches["one-axis-rotation"], (1, 0));
     }
 
+    /// The simulated chain of `seed` (the built-in scenario), its true states at the camera's
+    /// 10 Hz, and the scenario's classifier thresholds for its IMU.
+    fn seed_on_truth(
+        scenario: &MonitorScenario,
+        seed: u64,
+    ) -> (ChainedTrajectory, Dataset, Vec<StateSample>, Thresholds) {
+        let chain = ChainedTrajectory::for_seed(&scenario.chain, seed).unwrap();
+        let data = simulate_seed(scenario, &chain, seed).unwrap();
+        let stride = (data.sensor.imu.rate_hz / 10.0).round() as usize;
+        let states: Vec<StateSample> = data
+            .groundtruth
+            .iter()
+            .step_by(stride)
+            .map(|g| StateSample {
+                t: g.t,
+                state: g.state,
+            })
+            .collect();
+        let imu = &data.sensor.imu;
+        let thresholds = scenario
+            .monitor
+            .thresholds(&imu.noise, 1.0 / imu.rate_hz, 0.1);
+        (chain, data, states, thresholds)
+    }
+
     #[test]
     fn seed_1000s_constant_rate_segment_fits_the_circle_too_and_is_called_by_the_better_fit() {
         // docs/MONITOR.md, Detection: that segment's settled windows satisfy both constant-rate
         // rules; the smaller residual (motion.rs) calls them constant-rate-accel, not circles.
         use vicalib_shared::trajectory::Trajectory;
         let scenario = MonitorScenario::builtin();
-        let chain = ChainedTrajectory::for_seed(&scenario.chain, 1000).unwrap();
+        let (chain, data, mut states, thresholds) = seed_on_truth(&scenario, 1000);
         let (motion, start, end) = chain.segments()[4];
         assert_eq!(motion, Motion::ConstantRateAccel);
         let k = Vec3::from(chain.plan()[4].parameters.axis).normalize();
@@ -738,22 +763,7 @@ mod tests {
         // Every settled window of the segment, classified on the noisy IMU and the true states
         // at the camera's 10 Hz: the circle's rule holds on each (constant v_I), and the class is
         // constant-rate-accel.
-        let data = simulate_seed(&scenario, &chain, 1000).unwrap();
-        let stride = (data.sensor.imu.rate_hz / 10.0).round() as usize;
-        let states: Vec<StateSample> = data
-            .groundtruth
-            .iter()
-            .filter(|g| g.t <= end)
-            .step_by(stride)
-            .map(|g| StateSample {
-                t: g.t,
-                state: g.state,
-            })
-            .collect();
-        let thresholds =
-            scenario
-                .monitor
-                .thresholds(&data.sensor.imu.noise, 1.0 / data.sensor.imu.rate_hz, 0.1);
+        states.retain(|s| s.t <= end);
         let settled: Vec<(f64, Classification)> =
             classify_stream(&data.imu, &states, 1.5, &thresholds)
                 .into_iter()
@@ -777,50 +787,37 @@ mod tests {
     }
 
     #[test]
-    fn seed_4000s_last_random_segment_turns_about_one_axis_within_t_rot_where_it_is_flagged() {
-        // docs/MONITOR.md, Detection: the false flags in random segments of seeds 4000-4009 are
-        // windows where the random primitive itself turns about one axis, the rate off it below
-        // T_rot. On the noisy IMU and the true states at 10 Hz, every degenerate class called
-        // after a random segment's first second has that property on the true motion.
+    fn seeds_4000_and_4001_turn_about_one_axis_within_t_rot_where_random_segments_are_flagged() {
+        // docs/MONITOR.md, Detection: on seeds 4000 and 4001, the two with false flags in random
+        // segments (MSCKF-fed), the classifier on the noisy IMU and the true states at 10 Hz
+        // flags one window each after a random segment's first second, and there the true motion
+        // is a one-axis rotation within T_rot: the random primitive itself, not an estimate.
         use vicalib_shared::geometry::Mat3;
         use vicalib_shared::trajectory::Trajectory;
         let scenario = MonitorScenario::builtin();
-        let chain = ChainedTrajectory::for_seed(&scenario.chain, 4000).unwrap();
-        let data = simulate_seed(&scenario, &chain, 4000).unwrap();
-        let stride = (data.sensor.imu.rate_hz / 10.0).round() as usize;
-        let states: Vec<StateSample> = data
-            .groundtruth
-            .iter()
-            .step_by(stride)
-            .map(|g| StateSample {
-                t: g.t,
-                state: g.state,
-            })
-            .collect();
-        let th =
-            scenario
-                .monitor
-                .thresholds(&data.sensor.imu.noise, 1.0 / data.sensor.imu.rate_hz, 0.1);
-        let segments = chain.segments();
-        let in_random = |t: f64| {
-            segments
-                .iter()
-                .any(|&(m, s, e)| m == Motion::Random && s + 1.0 <= t && t <= e)
-        };
-        let flagged: Vec<(f64, Classification)> = classify_stream(&data.imu, &states, 1.5, &th)
-            .into_iter()
-            .filter(|(t, c)| in_random(*t) && is_degenerate(c.motion))
-            .collect();
-        // Measured: one window, at 74.9 s (14.7 s into the last random segment), a one-axis
-        // rotation; true RMS rate 0.40 rad/s, 0.029 rad/s of it off the axis.
-        println!("{flagged:?}");
-        assert!(!flagged.is_empty());
-        for (t, c) in &flagged {
+        for seed in [4000, 4001] {
+            let (chain, data, states, th) = seed_on_truth(&scenario, seed);
+            let segments = chain.segments();
+            let in_random = |t: f64| {
+                segments
+                    .iter()
+                    .any(|&(m, s, e)| m == Motion::Random && s + 1.0 <= t && t <= e)
+            };
+            let flagged: Vec<(f64, Classification)> = classify_stream(&data.imu, &states, 1.5, &th)
+                .into_iter()
+                .filter(|(t, c)| in_random(*t) && is_degenerate(c.motion))
+                .collect();
+            // Measured: one window each, at 74.9 s and 77.3 s (14.7 s into the last random
+            // segment), a one-axis rotation; true RMS rate 0.40 and 0.41 rad/s, 0.029 rad/s of it
+            // off the axis.
+            println!("{seed}: {flagged:?}");
+            assert_eq!(flagged.len(), 1, "{seed}: {flagged:?}");
+            let (t, c) = flagged[0];
             let random = WindowTruth::Label {
                 motion: Motion::Random,
                 axis: None,
             };
-            assert_eq!(window_truth(&chain, t - 1.5, *t), random, "{t}");
+            assert_eq!(window_truth(&chain, t - 1.5, t), random, "{t}");
             assert_eq!(c.motion, Motion::OneAxisRotation, "{t}: {c:?}");
             let k = c.axis.unwrap();
             let off = Mat3::identity() - k * k.transpose();
@@ -832,7 +829,7 @@ mod tests {
                 (sum / f64::from(n)).sqrt()
             };
             let (off_axis, rate) = (rms(&|w| (off * w).norm()), rms(&|w| w.norm()));
-            println!("{t}: off the axis {off_axis:.4} of {rate:.3} rad/s");
+            println!("{seed} {t}: off the axis {off_axis:.4} of {rate:.3} rad/s");
             assert!(off_axis < th.rotation && rate > 5.0 * th.rotation, "{t}");
         }
     }

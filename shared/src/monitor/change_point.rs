@@ -4,16 +4,18 @@
 //!
 //! 1. **Within the class's thresholds** ([`earliest_within_thresholds`]): the earliest state
 //!    `tau_0` such that every sub-window from `tau_0` on holds the class as fitted on the current
-//!    window, by the sub-window test of the edge rule ([`super::edges`], the thresholds only). Those thresholds have physical floors, set to tell
-//!    the classes apart (`T_rot` = 0.05 rad/s against a noise term of 0.017 rad/s by default), so
-//!    the fading tail of the previous motion passes them for a while: on the chained scenario
-//!    `tau_0` lay 0.02-0.29 s before the segment's start (docs/MONITOR.md).
-//! 2. **At the gyro's noise level** ([`past_the_newest_contradiction`]): the rate test of the edge rule
-//!    ([`super::edges`], "The rate at the gyro's noise level": each state interval's mean rate
-//!    against the fit, within `noise_multiple` times the larger of its noise `sigma_w / sqrt(n)`
-//!    and the span's median deviation), over the state intervals from `tau_0` on. `tau` is the
-//!    state that ends the newest contradicting interval (the estimate there is the last one that
-//!    took in motion outside the class), `tau_0` when none contradicts.
+//!    window, by the sub-window test of the edge rule ([`super::edges`], the thresholds only).
+//!    Those thresholds have physical floors, set to tell the classes apart (`T_rot` = 0.05 rad/s
+//!    against a noise term of 0.017 rad/s by default), so the fading tail of the previous motion
+//!    passes them for a while: on the chained scenario `tau_0` lay up to 0.29 s before the
+//!    segment's start in the cells it failed, and up to 0.53 s before it over all segments
+//!    (docs/MONITOR.md, session 6).
+//! 2. **At the gyro's noise level** ([`past_the_newest_contradiction`]): the rate test of the
+//!    edge rule ([`super::edges`], "The rate at the gyro's noise level": each state interval's
+//!    mean rate against the fit, within `noise_multiple` times the larger of its noise
+//!    `sigma_w / sqrt(n)` and the span's median deviation), over the state intervals from `tau_0`
+//!    on. `tau` is the state that ends the newest contradicting interval (the estimate there is
+//!    the last one that took in motion outside the class), `tau_0` when none contradicts.
 //!
 //! Velocity and acceleration keep step 1 only (no noise-level test, edges.rs), and so do classes
 //! without a rate rule (`random`, `one-axis-translation-two-axis-rotation`).

@@ -54,7 +54,8 @@
 //! A cost: a window with almost no rotation (below `T_rot`) whose oldest or newest interval holds
 //! a faint turn fails `static`, `straight-line` and `pure-translation` here, and the lattice below
 //! then gives a one-axis rotation about the top rate eigenvector, an axis set by a rate below
-//! `T_rot` (docs/MONITOR.md measures how far off it can be).
+//! `T_rot`: 0.11 rad off on a synthetic transition (edges_tests.rs), and one correctly classified
+//! window per seed set more than 0.2 rad off on the chained scenario (docs/MONITOR.md).
 //!
 //! A window that fails is the next class up the lattice (window_truth.rs) whose whole-window rule
 //! and sub-window rule both hold ([`super::motion::classify_window`]): `static` -> `straight-line`
