@@ -710,10 +710,7 @@ mod tests {
             .groundtruth
             .iter()
             .step_by(stride)
-            .map(|g| StateSample {
-                t: g.t,
-                state: g.state,
-            })
+            .map(StateSample::from)
             .collect();
         let imu = &data.sensor.imu;
         let thresholds = scenario

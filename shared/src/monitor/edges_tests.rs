@@ -37,10 +37,7 @@ fn thresholds(data: &Dataset, config: &MotionMonitorConfig) -> Thresholds {
 
 /// The true states at 10 Hz (every 40th of the 400 Hz truth).
 fn true_states(data: &Dataset) -> impl Iterator<Item = StateSample> + '_ {
-    data.groundtruth.iter().step_by(40).map(|g| StateSample {
-        t: g.t,
-        state: g.state,
-    })
+    data.groundtruth.iter().step_by(40).map(StateSample::from)
 }
 
 /// Per state (truth at 10 Hz, fed as an estimator does): time, class, change point.

@@ -99,6 +99,16 @@ pub struct StateSample {
     pub state: ImuState,
 }
 
+impl From<&crate::dataset::GroundTruth> for StateSample {
+    /// A true state as the classifier reads an estimate (tests, truth-fed classification).
+    fn from(g: &crate::dataset::GroundTruth) -> Self {
+        Self {
+            t: g.t,
+            state: g.state,
+        }
+    }
+}
+
 /// The motion of one window.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Classification {

@@ -403,11 +403,11 @@ mod tests {
 
     /// Ground-truth states at 10 Hz (every 40th of the 400 Hz truth).
     fn states(data: &crate::dataset::Dataset) -> Vec<StateSample> {
-        let at = |g: &crate::dataset::GroundTruth| StateSample {
-            t: g.t,
-            state: g.state,
-        };
-        data.groundtruth.iter().step_by(40).map(at).collect()
+        data.groundtruth
+            .iter()
+            .step_by(40)
+            .map(StateSample::from)
+            .collect()
     }
 
     /// Feeds `monitor` as an estimator does: the IMU up to each state, then the state.

@@ -31,10 +31,7 @@ fn timeline(data: &Dataset, config: &MotionMonitorConfig) -> Vec<(f64, Classific
         .groundtruth
         .iter()
         .step_by(STATE_STRIDE)
-        .map(|g| StateSample {
-            t: g.t,
-            state: g.state,
-        })
+        .map(StateSample::from)
         .collect();
     let imu = &data.sensor.imu;
     let thresholds = config.thresholds(&imu.noise, 1.0 / imu.rate_hz, 0.1);
