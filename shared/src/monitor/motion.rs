@@ -317,11 +317,11 @@ pub fn classify_fit(
         }
         _ => {}
     }
-    let on_every = |f: &Fit| f.holds_throughout(imu, states, thresholds);
+    let passes_edge_rule = |f: &Fit| f.holds_throughout(imu, states, thresholds);
     Some(
         candidates
             .into_iter()
-            .find(on_every)
+            .find(passes_edge_rule)
             .unwrap_or_else(|| fit(Motion::Random, None, None)),
     )
 }
