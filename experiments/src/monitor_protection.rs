@@ -437,10 +437,85 @@ fn rewind_misses(records: &[SegmentRecord]) -> String {
     md
 }
 
-/// The tables (module docs): cells meeting the target; per segment and held block the ratios of
-/// the held-direction error; per segment and observed block the ratios and the change in sigmas;
-/// the information detector's flagged blocks; the convergence of the first segment.
-pub fn protection_markdown(records: &[SegmentRecord], converged: &[ConvergenceRow]) -> String {
+/// Where the rewinds of `motion+rewind` went and what they left, per estimator: the time of the
+/// estimate each segment's first rewind went back to, from the segment's start and from the first
+/// hold's `t - W` (`window_s`); and the held cells meeting the target from the start or from the
+/// estimate in force at the start, with the largest distance of the end from the nearer of the
+/// two (`min(|end / start - 1|, |end / in force - 1|)`).
+fn rewind_landing(records: &[SegmentRecord], window_s: f64) -> String {
+    let mut md = String::from(
+        "
+Where `motion+rewind` went back to, per estimator: the estimate of each segment's first rewind, \
+         in s from the segment's start and from the first hold's `t - W`; held cells meeting the target \
+         from the start or from the estimate in force at the start, and the largest distance of the end \
+         from the nearer of the two:\n\n\
+         | estimator | rewinds | from the start (s) | before the start | from t - W (s) | at t - W (1 ms) | held, from the start or in force | end from the nearer |\n|---|---|---|---|---|---|---|---|\n",
+    );
+    let range = |v: &[f64]| {
+        let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        format!("{lo:+.3} .. {hi:+.3}")
+    };
+    for estimator in ESTIMATORS {
+        let rs: Vec<&SegmentRecord> = records
+            .iter()
+            .filter(|r| r.estimator == estimator && r.protection == "motion+rewind")
+            .collect();
+        let (mut back, mut from_w) = (Vec::new(), Vec::new());
+        for r in &rs {
+            if let Some(to) = r.rewound_to_t {
+                back.push(to - r.start_t);
+                if let Some(hold) = r.first_hold_t {
+                    from_w.push(to - (hold - window_s));
+                }
+            }
+        }
+        let (mut met, mut cells, mut nearest) = (0, 0, 0.0f64);
+        for r in &rs {
+            for b in 0..3 {
+                let (Some(start), Some(end)) = (r.held_start[b], r.held_end[b]) else {
+                    continue;
+                };
+                let in_force = r.held_in_force[b];
+                cells += 1;
+                met += usize::from(
+                    end <= TOLERANCE * start || in_force.is_some_and(|f| end <= TOLERANCE * f),
+                );
+                let off = |reference: f64| (end / reference - 1.0).abs();
+                nearest = nearest.max(in_force.map_or(off(start), |f| off(start).min(off(f))));
+            }
+        }
+        if back.is_empty() {
+            continue;
+        }
+        let _ = writeln!(
+            md,
+            "| {estimator} | {} | {} | {} | {} | {} | {} | {:.1}% |",
+            back.len(),
+            range(&back),
+            back.iter().filter(|&&b| b < 0.0).count(),
+            if from_w.is_empty() {
+                "-".into()
+            } else {
+                range(&from_w)
+            },
+            from_w.iter().filter(|&&d| d.abs() < 1e-3).count(),
+            cell((met, cells)),
+            100.0 * nearest
+        );
+    }
+    md
+}
+
+/// The tables (module docs): cells meeting the target; where the rewinds went; per segment and
+/// held block the ratios of the held-direction error; per segment and observed block the ratios
+/// and the change in sigmas; the information detector's flagged blocks; the convergence of the
+/// first segment. `window_s` is the classifier's window.
+pub fn protection_markdown(
+    records: &[SegmentRecord],
+    converged: &[ConvergenceRow],
+    window_s: f64,
+) -> String {
     let mut md = format!(
         "Cells meeting `end <= {TOLERANCE} x start`, over the degenerate segments of every seed (met / cells). \
          *Held directions*: `|U_b^T e_b|` along the class's unsupported directions, from the segment's start \
@@ -468,6 +543,7 @@ pub fn protection_markdown(records: &[SegmentRecord], converged: &[ConvergenceRo
             );
         }
     }
+    md.push_str(&rewind_landing(records, window_s));
     md.push_str(&rewind_misses(records));
     md.push_str(
         "\nHeld-direction error `|U_b^T e_b|`, mean over the seeds [largest]: end / start, off / information / motion / motion+rewind; \
@@ -658,7 +734,7 @@ pub fn run_protection_experiment(
             .map_err(|e| format!("{}: {e}", out.join(name).display()))
     };
     write("protection.json", json.as_bytes())?;
-    let md = protection_markdown(&records, &converged);
+    let md = protection_markdown(&records, &converged, scenario.monitor.window_s);
     write("protection.md", md.as_bytes())?;
     Ok(md)
 }
@@ -747,7 +823,7 @@ mod tests {
         let motion = f[&("msckf".to_string(), "motion".to_string())];
         assert_eq!(motion, [(1, 1), (0, 1), (1, 1), (0, 1), (1, 1), (1, 1)]);
         assert_eq!(f[&("msckf".to_string(), "off".to_string())], [(1, 1); 6]);
-        let md = protection_markdown(&records, &[]);
+        let md = protection_markdown(&records, &[], 1.5);
         assert!(
             md.contains("| msckf | motion | 1/1 (1.00) | 0/1 (0.00) | 1/1 (1.00) | 2/3 (0.67) | 0/1 (0.00) | 1/1 (1.00) | 1/1 (1.00) |"),
             "{md}"
@@ -793,6 +869,32 @@ mod tests {
                 "| msckf | 1 | one-axis-rotation | translation | 2.000e0 | 2.000e0 | 4.000e0 | 2.300e0 | 4.000e0 | 9.000e-1 | 1.40 | -0.20 |",
                 "| msckf | 2 | one-axis-rotation | translation | 2.000e0 | 2.000e0 | 4.000e0 | 2.500e0 | - | - | 1.40 | -0.20 |"
             ],
+            "{md}"
+        );
+    }
+
+    #[test]
+    fn the_rewind_landing_counts_where_each_rewind_went_and_the_cells_met_by_either_reading() {
+        // Seed 1: back to 0.2 s before the start (0.1 s before t - W), held end 2.3 against 2.0
+        // at the start (a miss) and 2.25 in force (met; 2.2% from it). Seed 2: back to t - W
+        // itself, end 2.1 against 2.0 at both (met; 5.0% from both).
+        let records = [
+            SegmentRecord {
+                held_in_force: [None, Some(2.25), None],
+                ..record("motion+rewind", [1.0, 2.0, 1.0], [1.0, 2.3, 1.0])
+            },
+            SegmentRecord {
+                seed: 2,
+                rewound_to_t: Some(21.9 - 1.5),
+                ..record("motion+rewind", [1.0, 2.0, 1.0], [1.0, 2.1, 1.0])
+            },
+            record("motion", [1.0, 2.0, 1.0], [1.0, 9.0, 1.0]),
+        ];
+        let md = rewind_landing(&records, 1.5);
+        let rows: Vec<&str> = md.lines().filter(|l| l.starts_with("| ")).skip(1).collect();
+        assert_eq!(
+            rows,
+            ["| msckf | 2 | -0.200 .. -0.100 | 2 | -0.100 .. +0.000 | 1 | 2/2 (1.00) | 5.0% |"],
             "{md}"
         );
     }
