@@ -394,10 +394,11 @@ fn of(
 /// settled window and end, in the block's units (deg, m, s).
 fn rewind_misses(records: &[SegmentRecord]) -> String {
     let mut md = format!(
-        "\nHeld-direction cells `motion+rewind` misses from the segment's start (`end > {TOLERANCE} x start`), \
-         `|U_b^T e_b|` at the estimate in force at the start, the segment's start, its first settled window and its end, with and without (`off`) protection; \
+        "\nHeld-direction cells `motion+rewind` misses from the segment's start or from the estimate in force at it \
+         (`end > {TOLERANCE} x` the reference; the reading missed), `|U_b^T e_b|` at the estimate in force at the start, the segment's start, \
+         its first settled window and its end, with and without (`off`) protection; \
          the first hold of the class after the segment's start and the estimate the rewind went back to, in s from the segment's start:\n\n\
-         | estimator | seed | segment | block | in force | start | settled, rewind | end, rewind | settled, off | end, off | first hold - start (s) | rewound to - start (s) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+         | estimator | seed | segment | block | missed | in force | start | settled, rewind | end, rewind | settled, off | end, off | first hold - start (s) | rewound to - start (s) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let off = |r: &SegmentRecord| {
         records.iter().find(|o| {
@@ -412,9 +413,13 @@ fn rewind_misses(records: &[SegmentRecord]) -> String {
             else {
                 continue;
             };
-            if end <= TOLERANCE * start {
-                continue;
-            }
+            let misses_in_force = r.held_in_force[b].is_some_and(|f| end > TOLERANCE * f);
+            let missed = match (end > TOLERANCE * start, misses_in_force) {
+                (true, true) => "both",
+                (true, false) => "start",
+                (false, true) => "in force",
+                (false, false) => continue,
+            };
             let (off_settled, off_end) = off(r)
                 .and_then(|o| Some((o.held_settled[b]?, o.held_end[b]?)))
                 .map_or(("-".into(), "-".into()), |(a, e)| {
@@ -426,10 +431,10 @@ fn rewind_misses(records: &[SegmentRecord]) -> String {
                 .map_or("-".into(), |t| format!("{:.2}", t - r.start_t));
             let back = r
                 .rewound_to_t
-                .map_or("-".into(), |t| format!("{:.2}", t - r.start_t));
+                .map_or("-".into(), |t| format!("{:.3}", t - r.start_t));
             let _ = writeln!(
                 md,
-                "| {} | {} | {} | {block} | {in_force} | {start:.3e} | {settled:.3e} | {end:.3e} | {off_settled} | {off_end} | {hold} | {back} |",
+                "| {} | {} | {} | {block} | {missed} | {in_force} | {start:.3e} | {settled:.3e} | {end:.3e} | {off_settled} | {off_end} | {hold} | {back} |",
                 r.estimator, r.seed, r.class
             );
         }
@@ -846,18 +851,26 @@ mod tests {
 
     #[test]
     fn each_held_cell_the_rewind_misses_is_listed_with_the_same_segment_unprotected() {
-        // Held translation: start 2.0, settled 4.0; the rewind ends at 2.3 (> 1.1 x 2.0), off at 0.9.
+        // Held translation: start 2.0, settled 4.0; the rewind ends at 2.3 (> 1.1 x 2.0, and
+        // x 2.0 in force: both missed), off at 0.9.
         let records = [
             record("off", [1.0, 2.0, 1.0], [1.0, 0.9, 1.0]),
             record("motion+rewind", [1.0, 2.0, 1.0], [1.0, 2.3, 1.0]),
-            // Seed 2 ends at 2.5 but was not run without protection: `-` for off. Seed 3 ends
-            // at 2.1, within 1.1 x 2.0: not listed.
+            // Seed 2 ends at 2.5 but was not run without protection: `-` for off; 2.4 in force
+            // meets it. Seed 3 ends at 2.1, within 1.1 x 2.0 at the start but not of 1.5 in
+            // force. Seed 4 ends at 2.1 against 2.0 at both: not listed.
             SegmentRecord {
                 seed: 2,
+                held_in_force: [None, Some(2.4), None],
                 ..record("motion+rewind", [1.0, 2.0, 1.0], [1.0, 2.5, 1.0])
             },
             SegmentRecord {
                 seed: 3,
+                held_in_force: [None, Some(1.5), None],
+                ..record("motion+rewind", [1.0, 2.0, 1.0], [1.0, 2.1, 1.0])
+            },
+            SegmentRecord {
+                seed: 4,
                 ..record("motion+rewind", [1.0, 2.0, 1.0], [1.0, 2.1, 1.0])
             },
         ];
@@ -866,8 +879,9 @@ mod tests {
         assert_eq!(
             rows,
             [
-                "| msckf | 1 | one-axis-rotation | translation | 2.000e0 | 2.000e0 | 4.000e0 | 2.300e0 | 4.000e0 | 9.000e-1 | 1.40 | -0.20 |",
-                "| msckf | 2 | one-axis-rotation | translation | 2.000e0 | 2.000e0 | 4.000e0 | 2.500e0 | - | - | 1.40 | -0.20 |"
+                "| msckf | 1 | one-axis-rotation | translation | both | 2.000e0 | 2.000e0 | 4.000e0 | 2.300e0 | 4.000e0 | 9.000e-1 | 1.40 | -0.200 |",
+                "| msckf | 2 | one-axis-rotation | translation | start | 2.400e0 | 2.000e0 | 4.000e0 | 2.500e0 | - | - | 1.40 | -0.200 |",
+                "| msckf | 3 | one-axis-rotation | translation | in force | 1.500e0 | 2.000e0 | 4.000e0 | 2.100e0 | - | - | 1.40 | -0.200 |"
             ],
             "{md}"
         );
