@@ -23,7 +23,10 @@
 //! - a *flagged stretch* is a run of consecutive samples of one degenerate class; it is false when
 //!   none of its samples has that class as window truth (ambiguous samples match nothing);
 //! - false flags: samples of random segments after their first second classified as a class with
-//!   unsupported directions.
+//!   unsupported directions; with them, how many of those samples have a window whose noise-free
+//!   rate turns about at most one axis at `T_rot` ([`TrueRateCheck`]), flagged or not, and the
+//!   same count over the random primitive's own first 2000 s ([`RandomPrimitiveScan`]):
+//!   the window truth calls every random window random, whatever its rates.
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -36,12 +39,15 @@ use vicalib_filter::{run_msckf, MsckfConfig};
 use vicalib_shared::atomic::write_atomic;
 use vicalib_shared::dataset::{read_text, toml_error, Dataset};
 use vicalib_shared::geometry::Vec3;
+use vicalib_shared::monitor::motion::rotation_axes;
 use vicalib_shared::monitor::{
     monitor_history, unsupported_directions, Classification, MotionMonitorConfig,
 };
 use vicalib_shared::sim::{simulate_along, SimConfig};
 use vicalib_shared::trajectory::window_truth::{describe, label, window_truth, WindowTruth};
-use vicalib_shared::trajectory::{ChainConfig, ChainedTrajectory, Motion, PlannedSegment};
+use vicalib_shared::trajectory::{
+    build_motion, ChainConfig, ChainedTrajectory, Motion, MotionConfig, PlannedSegment, Trajectory,
+};
 
 use crate::monitor_protection::run_protection_experiment;
 use crate::plots::{line_plot, Line};
@@ -175,6 +181,123 @@ pub struct SeedScores {
     /// such samples there were.
     pub false_flags: usize,
     pub random_samples: usize,
+    /// Of those samples, the ones whose window's true rate turns about at most one axis
+    /// ([`TrueRateCheck`]), and the flagged ones among them.
+    pub random_one_axis: usize,
+    pub false_flags_one_axis: usize,
+}
+
+/// How [`score`] judges the true motion of a random segment's window `(t - W, t]`: the
+/// classifier's count of rotation axes ([`rotation_axes`], `sqrt(l_i(mean(w w^T))) > t_rot`) on
+/// the chain's noise-free rate `w_I`, sampled every `dt` back from `t`. At most one axis is what
+/// the rotation rule of every degenerate class of the chain asks of the rate (none or one), so such
+/// a window's rates alone do not make it random, whatever the segment's label.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TrueRateCheck {
+    /// `T_rot` (rad/s), the classifier's.
+    pub t_rot: f64,
+    /// Sampling period (s), the IMU's.
+    pub dt: f64,
+}
+
+impl TrueRateCheck {
+    /// The rate samples of a window of `window_s`: `floor(window_s / dt)`, with a margin for the
+    /// round-off of the quotient.
+    fn samples(&self, window_s: f64) -> usize {
+        (window_s / self.dt * (1.0 + 1e-9)).floor().max(1.0) as usize
+    }
+
+    fn at_most_one_axis(&self, rates: &[Vec3]) -> bool {
+        rotation_axes(rates, self.t_rot).is_some_and(|axes| axes <= 1)
+    }
+
+    /// Whether the true rate of `trajectory` at `t, t - dt, ...` over `(t - window_s, t]` (those
+    /// from the trajectory's start on) turns about at most one axis; `false` without a sample.
+    fn one_axis(&self, trajectory: &dyn Trajectory, t: f64, window_s: f64) -> bool {
+        let rates: Vec<Vec3> = (0..self.samples(window_s))
+            .map(|j| t - j as f64 * self.dt)
+            .take_while(|&s| s >= trajectory.start())
+            .map(|s| trajectory.kinematics(s).w_i)
+            .collect();
+        self.at_most_one_axis(&rates)
+    }
+}
+
+/// The random primitive's own windows ([`RandomPrimitiveScan::of`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RandomPrimitiveScan {
+    /// Local time scanned (s), from 0.
+    pub span_s: f64,
+    /// Spacing of the window ends (s).
+    pub step_s: f64,
+    pub windows: usize,
+    /// Windows whose rate turns about at most one axis ([`TrueRateCheck`]).
+    pub one_axis: usize,
+    /// The end (s, local time) of the first of them.
+    pub first_one_axis: Option<f64>,
+}
+
+/// The span and spacing the experiment scans the random primitive with.
+pub const RANDOM_PRIMITIVE_SPAN_S: f64 = 2000.0;
+pub const RANDOM_PRIMITIVE_STEP_S: f64 = 0.1;
+
+impl RandomPrimitiveScan {
+    /// `random` with `parameters` from local time 0 to `span_s`: windows of `window_s` ending every
+    /// `step_s` (a whole number of `check.dt`, rounded) from `window_s` on, each judged as in
+    /// [`TrueRateCheck`] on the rate sampled at the multiples of `dt`. The chain's draws only rotate
+    /// the primitive's rates (no rate magnitude or axis count changes), so a random segment that
+    /// starts it at local time 0 (no `random_time_origin_s`) meets the first `duration` seconds of
+    /// this scan, and one with a drawn origin another stretch of it.
+    pub fn of(
+        parameters: &MotionConfig,
+        check: &TrueRateCheck,
+        window_s: f64,
+        span_s: f64,
+        step_s: f64,
+    ) -> Result<Self, String> {
+        let primitive =
+            build_motion(Motion::Random, parameters, span_s).map_err(|e| format!("random: {e}"))?;
+        let last = (span_s / check.dt).floor() as usize;
+        let rates: Vec<Vec3> = (0..=last)
+            .map(|j| primitive.kinematics(j as f64 * check.dt).w_i)
+            .collect();
+        let (n, stride) = (
+            check.samples(window_s),
+            (step_s / check.dt).round().max(1.0) as usize,
+        );
+        let mut scan = Self {
+            span_s,
+            step_s,
+            windows: 0,
+            one_axis: 0,
+            first_one_axis: None,
+        };
+        for end in (n..=last).step_by(stride) {
+            scan.windows += 1;
+            if check.at_most_one_axis(&rates[end + 1 - n..=end]) {
+                scan.one_axis += 1;
+                let t = end as f64 * check.dt;
+                scan.first_one_axis = scan.first_one_axis.or(Some(t));
+            }
+        }
+        Ok(scan)
+    }
+
+    fn markdown(&self) -> String {
+        let first = self.first_one_axis.map_or_else(
+            || "none does".to_string(),
+            |t| format!("the first ends at {t:.1} s local time"),
+        );
+        format!(
+            "\nThe random primitive itself (local time 0-{:.0} s, a window ending every {} s): {} of \
+             {} windows ({:.1}%) turn about at most one axis at `T_rot`; {first}.\n",
+            self.span_s,
+            self.step_s,
+            self.one_axis,
+            self.windows,
+            100.0 * self.one_axis as f64 / self.windows.max(1) as f64
+        )
+    }
 }
 
 /// Where a window lies: inside one segment; over a whole transition (both neighbours' own
@@ -220,6 +343,7 @@ pub fn score(
     chain: &ChainedTrajectory,
     timeline: &[(f64, Classification)],
     window_s: f64,
+    check: &TrueRateCheck,
 ) -> SeedScores {
     let mut scores = SeedScores {
         seed,
@@ -255,8 +379,14 @@ pub fn score(
             tally(&mut scores.settled, label, class.motion);
         }
         if label == Motion::Random && t >= start + 1.0 {
+            let (flagged, one_axis) = (
+                is_degenerate(class.motion),
+                check.one_axis(chain, t, window_s),
+            );
             scores.random_samples += 1;
-            scores.false_flags += usize::from(is_degenerate(class.motion));
+            scores.false_flags += usize::from(flagged);
+            scores.random_one_axis += usize::from(one_axis);
+            scores.false_flags_one_axis += usize::from(flagged && one_axis);
         }
     }
     for (&(motion, start, end), planned) in segments.iter().zip(chain.plan()) {
@@ -308,16 +438,22 @@ pub fn simulate_seed(
     simulate_along(&config, chain).map_err(|e| format!("seed {seed}: {e}"))
 }
 
-/// The timeline of one seed: simulate the chain, run the MSCKF, classify its estimates.
+/// The timeline of one seed (simulate the chain, run the MSCKF, classify its estimates) and the
+/// check of its random segments' true motion with the same `T_rot`.
 pub fn run_seed(
     scenario: &MonitorScenario,
     chain: &ChainedTrajectory,
     seed: u64,
-) -> Result<Vec<(f64, Classification)>, String> {
+) -> Result<(Vec<(f64, Classification)>, TrueRateCheck), String> {
     let dataset = simulate_seed(scenario, chain, seed)?;
     let history =
         run_msckf(&dataset, &MsckfConfig::default()).map_err(|e| format!("seed {seed}: {e}"))?;
-    Ok(monitor_history(&dataset, &history, &scenario.monitor).timeline)
+    let report = monitor_history(&dataset, &history, &scenario.monitor);
+    let check = TrueRateCheck {
+        t_rot: report.thresholds.rotation,
+        dt: 1.0 / dataset.sensor.imu.rate_hz,
+    };
+    Ok((report.timeline, check))
 }
 
 /// Runs the experiment (`runs` overrides the scenario's count; `only` one of its parts) and writes
@@ -361,7 +497,7 @@ pub fn run_monitor_experiment(
             .zip(&chains)
             .map(|(&seed, chain)| Ok((chain, run_seed(scenario, chain, seed)?)))
             .collect::<Result<Vec<_>, String>>()?;
-        if let (Some((chain, timeline)), Some(&seed)) = (runs.first(), seeds.first()) {
+        if let (Some((chain, (timeline, _))), Some(&seed)) = (runs.first(), seeds.first()) {
             timeline_plot(
                 &out.join("monitor-timeline.svg"),
                 chain,
@@ -373,14 +509,24 @@ pub fn run_monitor_experiment(
         let all: Vec<SeedScores> = seeds
             .iter()
             .zip(&runs)
-            .map(|(&seed, (chain, timeline))| {
-                score(seed, chain, timeline, scenario.monitor.window_s)
+            .map(|(&seed, (chain, (timeline, check)))| {
+                score(seed, chain, timeline, scenario.monitor.window_s, check)
             })
             .collect();
         let json = serde_json::to_string_pretty(&all).map_err(|e| e.to_string())?;
         write_atomic(&out.join("monitor.json"), json.as_bytes())
             .map_err(|e| format!("{}: {e}", out.display()))?;
         md.push_str(&markdown(&all));
+        if let Some((_, (_, check))) = runs.first() {
+            let scan = RandomPrimitiveScan::of(
+                &scenario.chain.motion_parameters,
+                check,
+                scenario.monitor.window_s,
+                RANDOM_PRIMITIVE_SPAN_S,
+                RANDOM_PRIMITIVE_STEP_S,
+            )?;
+            md.push_str(&scan.markdown());
+        }
     }
     if only != Some(MonitorPart::Detection) {
         md.push_str("\n## Protection\n\n");
@@ -529,9 +675,13 @@ pub fn markdown(scores: &[SeedScores]) -> String {
         let _ = writeln!(md, "| {place} | {n} | {wrong} ({}) |", fraction(wrong, n));
     }
     let (flags, samples) = (sum(|s| s.false_flags), sum(|s| s.random_samples));
+    let (one_axis, flags_one_axis) = (sum(|s| s.random_one_axis), sum(|s| s.false_flags_one_axis));
     let _ = writeln!(
         md,
-        "\nFalse flags in random segments after their first second: {flags} of {samples} samples."
+        "\nFalse flags in random segments after their first second: {flags} of {samples} samples. \
+         The true rate over the window turns about at most one axis at `T_rot` (the classifier's \
+         rotation-axis count on the noise-free rate) at {one_axis} of the {samples}, \
+         {flags_one_axis} of the {flags} flagged."
     );
     md
 }
@@ -592,10 +742,11 @@ fn timeline_plot(
 mod tests {
     use super::*;
     use vicalib_shared::monitor::{classify_stream, StateSample, Thresholds};
-    use vicalib_shared::trajectory::ChainSegment;
+    use vicalib_shared::trajectory::{ChainRanges, ChainSegment};
 
-    fn chain_of(motions: [Motion; 2]) -> ChainedTrajectory {
-        let config = ChainConfig {
+    /// The fixed chain of `motions`, 4 s each.
+    fn chain_config(motions: [Motion; 2]) -> ChainConfig {
+        ChainConfig {
             segments: motions
                 .map(|motion| ChainSegment {
                     motion,
@@ -603,9 +754,18 @@ mod tests {
                 })
                 .to_vec(),
             ..ChainConfig::default()
-        };
-        ChainedTrajectory::new(&config).unwrap()
+        }
     }
+
+    fn chain_of(motions: [Motion; 2]) -> ChainedTrajectory {
+        ChainedTrajectory::new(&chain_config(motions)).unwrap()
+    }
+
+    /// The check of the built-in scenario: `T_rot` at its 0.05 rad/s floor, a 400 Hz IMU.
+    const CHECK: TrueRateCheck = TrueRateCheck {
+        t_rot: 0.05,
+        dt: 0.0025,
+    };
 
     fn sample(i: i32, motion: Motion, axis: Option<Vec3>) -> (f64, Classification) {
         (f64::from(i) * 0.1, Classification { motion, axis })
@@ -627,8 +787,10 @@ mod tests {
                 _ => sample(i, Motion::OneAxisRotation, y),
             })
             .collect();
-        let s = score(7, &chain, &timeline, 1.0);
+        let s = score(7, &chain, &timeline, 1.0, &CHECK);
         assert_eq!((s.false_flags, s.random_samples), (1, 31));
+        // The random primitive's first 4 s hold no window about one axis.
+        assert_eq!((s.random_one_axis, s.false_flags_one_axis), (0, 0));
         assert_eq!(s.latencies.len(), 1);
         let latency = s.latencies[0].1.unwrap();
         assert!((latency - 1.5).abs() < 1e-9, "{latency}");
@@ -676,6 +838,77 @@ mod tests {
     }
 
     #[test]
+    fn random_windows_whose_true_rate_turns_about_one_axis_are_counted() {
+        // The random primitive's 1.5 s windows turn about at most one axis at 0.05 rad/s first
+        // from local time 14.3 s on (`RandomPrimitiveScan`, below). A random segment that
+        // starts its primitive at local time 12 s meets that stretch 2.3 s after its start; one
+        // starting at 0 does not meet it in its 4 s.
+        let chain_from = |origin: f64| {
+            let config = ChainConfig {
+                randomize: true,
+                ranges: ChainRanges {
+                    duration_s: [4.0, 4.0],
+                    random_time_origin_s: [origin, origin],
+                    ..ChainRanges::default()
+                },
+                ..chain_config([Motion::Random, Motion::OneAxisRotation])
+            };
+            ChainedTrajectory::for_seed(&config, 1).unwrap()
+        };
+        // Flags at 1.5 s (local 13.5 s) and 2.7 s (local 14.7 s).
+        let timeline: Vec<(f64, Classification)> = (0..=85)
+            .map(|i| match i {
+                15 | 27 => sample(i, Motion::OneAxisRotation, Some(Vec3::y())),
+                _ => sample(i, Motion::Random, None),
+            })
+            .collect();
+        let s = score(1, &chain_from(12.0), &timeline, 1.5, &CHECK);
+        assert_eq!((s.false_flags, s.false_flags_one_axis), (2, 1));
+        // Measured: 11 samples, 2.3-3.3 s (local 14.3-15.3 s).
+        assert!(
+            (10..=12).contains(&s.random_one_axis),
+            "{}",
+            s.random_one_axis
+        );
+        let s = score(1, &chain_from(0.0), &timeline, 1.5, &CHECK);
+        assert_eq!((s.false_flags, s.random_one_axis), (2, 0));
+        let md = markdown(&[s]);
+        assert!(
+            md.contains("turns about at most one axis at `T_rot` (the classifier's rotation-axis count on the noise-free rate) at 0 of the 31, 0 of the 2 flagged."),
+            "{md}"
+        );
+    }
+
+    #[test]
+    fn the_random_primitive_turns_about_one_axis_in_a_few_percent_of_its_windows() {
+        // docs/MONITOR.md, Detection: the random segments' own rates, at the scenario's defaults.
+        let scenario = MonitorScenario::builtin();
+        let params = &scenario.chain.motion_parameters;
+        let scan = RandomPrimitiveScan::of(
+            params,
+            &CHECK,
+            1.5,
+            RANDOM_PRIMITIVE_SPAN_S,
+            RANDOM_PRIMITIVE_STEP_S,
+        )
+        .unwrap();
+        // Measured: 524 of 19986 windows (2.6%), the first ending at 14.3 s.
+        println!("{scan:?}");
+        assert_eq!((scan.windows, scan.one_axis), (19986, 524), "{scan:?}");
+        let first = scan.first_one_axis.unwrap();
+        assert!((first - 14.3).abs() < 0.05, "{first}");
+        // On the chain's own sampling of the same windows (`TrueRateCheck::one_axis`).
+        let primitive = build_motion(Motion::Random, params, 20.0).unwrap();
+        assert!(CHECK.one_axis(&primitive, first, 1.5));
+        assert!(!CHECK.one_axis(&primitive, first - 0.1, 1.5));
+        let md = scan.markdown();
+        assert!(
+            md.contains("every 0.1 s): 524 of 19986 windows (2.6%) turn about"),
+            "{md}"
+        );
+    }
+
+    #[test]
     fn a_one_axis_rotation_over_the_seam_into_a_circle_about_its_axis_is_right() {
         // OAR(y) [0, 4], transition, circle(y) [4.5, 8.5]; the classifier says one-axis rotation
         // about y until 5.4 s, then circle: right by the window truth, false at the instant.
@@ -686,7 +919,7 @@ mod tests {
                 _ => sample(i, Motion::CircularPlanar, Some(Vec3::y())),
             })
             .collect();
-        let s = score(1, &chain, &timeline, 1.0);
+        let s = score(1, &chain, &timeline, 1.0, &CHECK);
         let (instant, window) = (
             s.instant["one-axis-rotation"],
             s.window["one-axis-rotation"],

@@ -2,7 +2,9 @@
 //! they streamed (one per update), the same for every estimator.
 
 use super::events::{motion_events, stretches, Event, Stretch};
-use super::motion::{classify_stream, Classification, MotionMonitorConfig, StateSample};
+use super::motion::{
+    classify_stream, Classification, MotionMonitorConfig, StateSample, Thresholds,
+};
 use crate::dataset::Dataset;
 use crate::estimate::RunHistory;
 use crate::geometry::Rot3;
@@ -18,6 +20,8 @@ pub struct MotionReport {
     pub global_pose: bool,
     /// Mean time between the estimator's updates (s).
     pub update_interval: f64,
+    /// The thresholds the timeline was classified with (the config's, for this IMU and interval).
+    pub thresholds: Thresholds,
 }
 
 /// Runs the classifier over `dataset.imu` and the states of `history`; directions are rotated by
@@ -55,5 +59,6 @@ pub fn monitor_history(
         events,
         global_pose,
         update_interval: state_dt,
+        thresholds,
     }
 }

@@ -187,6 +187,21 @@ fn eigen_descending(m: &Mat3) -> [(f64, Vec3); 3] {
     [pairs[0], pairs[1], pairs[2]]
 }
 
+/// How many of the RMS rates `sqrt(l_i)` of `axes` exceed `threshold`.
+fn count_above(axes: &[(f64, Vec3); 3], threshold: f64) -> usize {
+    axes.iter()
+        .filter(|(l, _)| l.max(0.0).sqrt() > threshold)
+        .count()
+}
+
+/// The number of rotation axes of `rates` (rad/s) at `t_rot` (module docs): the eigenvalues `l_i`
+/// of `S_w = mean(w w^T)` with `sqrt(l_i) > t_rot`; `None` without a rate. Applied to a
+/// noise-free rate it says which rows of the decision table the true motion of a window can reach
+/// (the experiment's check of random segments, docs/MONITOR.md).
+pub fn rotation_axes(rates: &[Vec3], t_rot: f64) -> Option<usize> {
+    (!rates.is_empty()).then(|| count_above(&eigen_descending(&moments(rates).0), t_rot))
+}
+
 /// `mean(x x^T)` and the covariance of `vectors` (at least one).
 pub(super) fn moments(vectors: &[Vec3]) -> (Mat3, Mat3) {
     let n = vectors.len() as f64;
@@ -256,10 +271,7 @@ pub fn classify_fit(
     let rates: Vec<Vec3> = imu.iter().map(|s| s.w - b_g).collect();
     let (rate_second, rate_cov) = moments(&rates);
     let rate_axes = eigen_descending(&rate_second);
-    let rotating = rate_axes
-        .iter()
-        .filter(|(l, _)| l.max(0.0).sqrt() > thresholds.rotation)
-        .count();
+    let rotating = count_above(&rate_axes, thresholds.rotation);
     let (v_g, v_i) = velocities(states);
     let (v_g_second, v_g_cov) = moments(&v_g);
     let mean_rate = rates.iter().sum::<Vec3>();

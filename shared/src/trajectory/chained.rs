@@ -1,8 +1,9 @@
 //! A chain of motion segments with smooth transitions, for testing a motion monitor: the true
 //! primitive of every instant is known ([`ChainedTrajectory::label`]).
 //!
-//! Each segment `i` follows the *rates* of its primitive `P_i` (built by [`build_motion`] over the
-//! segment's duration, local time `tau` from the segment start): the body angular velocity
+//! Each segment `i` follows the *rates* of its primitive `P_i` (built by [`build_motion`] over its
+//! time origin plus the segment's duration; local time `tau`: the time from the segment start plus
+//! the time origin, 0 but for drawn `random` segments below): the body angular velocity
 //! `w_I = w_I^P(tau)` and the global acceleration `a_G = a_G^P(tau)`, except `circular-planar`,
 //! which keeps its body velocity constant whatever it entered with: `a_G = R_GI (w_I x R_IG v_GI)`.
 //! Between segments `A` and `B` a transition of `blend_s` seconds mixes the two with the quintic
@@ -12,8 +13,9 @@
 //!     w_I = (1 - s) w_A + s w_B,     a_G = (1 - s) a_A + s a_B + s'(t) dv
 //! ```
 //!
-//! with `dv` chosen (fixed-point iteration) so that the transition ends at `B`'s own initial
-//! velocity `v_GI^B(0)` (at rest before `static`, at its speed before `straight-line`). So `w_I`,
+//! with `dv` chosen (fixed-point iteration) so that the transition ends at `B`'s own velocity at
+//! its time origin, `v_GI^B(0)` but for a drawn `random` segment (at rest before `static`, at its
+//! speed before `straight-line`). So `w_I`,
 //! `alpha_I`, `a_G`, `v_GI`, `p_GI` and `R_GI` are continuous across every seam.
 //!
 //! The state is integrated on a grid of `step_s`: `R_{k+1} = R_k Exp(w_k h + alpha_k h^2 / 2)`,
@@ -29,7 +31,9 @@
 //! whole number of `step_s`), an angular rate, a speed, a horizontal heading of travel uniform in
 //! `[0, 2 pi)` in {G}, a rotation axis `k` uniform on the unit sphere of {I}, and a global
 //! acceleration (magnitude from its range, direction uniform on the sphere), the scalars uniform
-//! in their [`ChainRanges`] ranges, all from the
+//! in their [`ChainRanges`] ranges, and, with a non-zero `random_time_origin_s`, the local time at
+//! which a `random` segment starts its primitive (else every random segment turns through the
+//! same stretch of its fixed sinusoids, rotated), all from the
 //! ChaCha8 stream [`CHAIN_STREAM`] of the seed (so the chain does not change the simulator's
 //! noise draws, and the same seed gives the same chain on any thread). The primitives keep their
 //! definitions (INTERFACE.md, [`build_motion`]): the rotating ones turn about `k` in {I}; in the
@@ -96,6 +100,14 @@ pub struct ChainRanges {
     pub speed: [f64; 2],
     /// m/s^2. Default `[0.05, 0.2]`.
     pub acceleration: [f64; 2],
+    /// s. Where each `random` segment starts its primitive (its [`PlannedSegment::time_origin`]):
+    /// `random`'s joint angles are fixed sums of sinusoids (`build_motion`), so with the default
+    /// `[0, 0]` every random segment of every seed turns through the same stretch of its rates,
+    /// rotated by its drawn axis (which changes no rate magnitude or one-axis statistic); a wide range such as `[0,
+    /// 1000]` gives each one its own stretch of the non-repeating tumbling. `0 <= low <= high`;
+    /// drawn only when `high > 0`, after the segment's other draws, so the default chains do not
+    /// change.
+    pub random_time_origin_s: [f64; 2],
 }
 
 impl Default for ChainRanges {
@@ -105,6 +117,7 @@ impl Default for ChainRanges {
             angular_rate: [0.4, 0.8],
             speed: [0.5, 1.5],
             acceleration: [0.05, 0.2],
+            random_time_origin_s: [0.0, 0.0],
         }
     }
 }
@@ -119,6 +132,12 @@ pub struct PlannedSegment {
     /// Length (s), transitions not included.
     pub duration: f64,
     pub parameters: MotionConfig,
+    /// The primitive's local time at the segment's start (s): the segment follows the primitive
+    /// over `[time_origin, time_origin + duration]`. 0 except for `random` segments with
+    /// [`ChainRanges::random_time_origin_s`] ([`ChainConfig::plan`] gives no other segment one:
+    /// a primitive built over a longer span, as `constant-rate-accel`, would change).
+    #[serde(default)]
+    pub time_origin: f64,
 }
 
 /// A point drawn uniformly on the unit sphere: `z` uniform in `[-1, 1]`, azimuth in `[0, 2 pi)`.
@@ -131,9 +150,10 @@ fn unit_sphere(rng: &mut ChaCha8Rng) -> [f64; 3] {
 
 impl ChainConfig {
     /// The segments for `seed`: the fixed chain when `randomize` is off (any seed), else each
-    /// segment's duration, axis, rate, speed, heading and acceleration drawn from `seed` (module
-    /// doc; the same draws for every segment whatever its primitive, so segment `i`'s parameters
-    /// do not depend on the primitives before it).
+    /// segment's duration, axis, rate, speed, heading and acceleration drawn from `seed`, then its
+    /// time origin when `random_time_origin_s` is not `[0, 0]` (module doc; the same draws for
+    /// every segment whatever its primitive, so segment `i`'s parameters do not depend on the
+    /// primitives before it; only a `random` segment keeps its origin).
     pub fn plan(&self, seed: u64) -> Result<Vec<PlannedSegment>, ChainError> {
         if !self.randomize {
             return Ok(self.fixed_plan());
@@ -145,11 +165,16 @@ impl ChainConfig {
             ("ranges.speed", r.speed),
             ("ranges.acceleration", r.acceleration),
         ];
-        for (field, [lo, hi]) in ranges {
-            if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && lo <= hi) {
+        let origin = r.random_time_origin_s;
+        let bounds = ranges.iter().map(|&(field, range)| (field, range, false));
+        let bounds = bounds.chain([("ranges.random_time_origin_s", origin, true)]);
+        for (field, [lo, hi], zero_allowed) in bounds {
+            let low_ok = lo > 0.0 || (zero_allowed && lo == 0.0);
+            if !(lo.is_finite() && hi.is_finite() && low_ok && lo <= hi) {
                 return Err(ChainError::BadRange {
                     field: field.to_string(),
                     range: [lo, hi],
+                    zero_allowed,
                 });
             }
         }
@@ -167,6 +192,11 @@ impl ChainConfig {
             let magnitude = draw(&mut rng, r.acceleration);
             let axis = unit_sphere(&mut rng);
             let acceleration = unit_sphere(&mut rng).map(|x| x * magnitude);
+            let drawn_origin = (origin[1] > 0.0).then(|| draw(&mut rng, origin));
+            let time_origin = match segment.motion {
+                Motion::Random => drawn_origin.unwrap_or(0.0),
+                _ => 0.0,
+            };
             plan.push(PlannedSegment {
                 motion: segment.motion,
                 duration,
@@ -178,6 +208,7 @@ impl ChainConfig {
                     acceleration,
                     ..self.motion_parameters.clone()
                 },
+                time_origin,
             });
         }
         Ok(plan)
@@ -191,6 +222,7 @@ impl ChainConfig {
                 motion: s.motion,
                 duration: s.duration,
                 parameters: self.motion_parameters.clone(),
+                time_origin: 0.0,
             })
             .collect()
     }
@@ -232,9 +264,13 @@ pub enum ChainError {
     /// A length that must be a positive finite number is not (`field`: `blend_s`, `step_s`,
     /// `segments[i].duration`).
     NotPositive { field: String, value: f64 },
-    /// A range of the randomized chain is not `0 < low <= high`, both finite (`field`:
-    /// `ranges.<name>`).
-    BadRange { field: String, range: [f64; 2] },
+    /// A range of the randomized chain is not `0 < low <= high` (`0 <= low <= high` for
+    /// `random_time_origin_s`), both finite (`field`: `ranges.<name>`).
+    BadRange {
+        field: String,
+        range: [f64; 2],
+        zero_allowed: bool,
+    },
     /// A segment's primitive cannot be built.
     Motion(MotionConfigError),
     /// The chain would take more than [`MAX_STEPS`] integration steps of `step_s` (a bound on the
@@ -255,10 +291,16 @@ impl fmt::Display for ChainError {
                     "chain parameter `{field}` must be a positive finite number, got {value}"
                 )
             }
-            Self::BadRange { field, range } => write!(
+            Self::BadRange {
+                field,
+                range,
+                zero_allowed,
+            } => write!(
                 f,
-                "chain parameter `{field}` must be [low, high] with 0 < low <= high, got [{}, {}]",
-                range[0], range[1]
+                "chain parameter `{field}` must be [low, high] with 0 {} low <= high, got [{}, {}]",
+                if *zero_allowed { "<=" } else { "<" },
+                range[0],
+                range[1]
             ),
             Self::Motion(e) => e.fmt(f),
             Self::TooManySteps { steps, step_s } => write!(
@@ -276,7 +318,16 @@ struct Piece {
     motion: Motion,
     start: f64,
     end: f64,
+    /// The primitive's local time at `start` ([`PlannedSegment::time_origin`]).
+    origin: f64,
     primitive: AnalyticTrajectory,
+}
+
+impl Piece {
+    /// The primitive's kinematics at chain time `t`.
+    fn law(&self, t: f64) -> Kinematics {
+        self.primitive.kinematics(t - self.start + self.origin)
+    }
 }
 
 /// The laws of the chain: pieces, with a transition (of velocity change `dv`) after each but the last.
@@ -300,15 +351,13 @@ fn smooth_step(u: f64) -> (f64, f64, f64) {
 impl Laws {
     /// `(w_I, alpha_I)` of piece `i` at time `t`, and `a_G` given the state.
     fn piece_rates(&self, i: usize, t: f64) -> (Vec3, Vec3) {
-        let k = self.pieces[i]
-            .primitive
-            .kinematics(t - self.pieces[i].start);
+        let k = self.pieces[i].law(t);
         (k.w_i, k.alpha_i)
     }
 
     fn piece_accel(&self, i: usize, t: f64, r_gi: &Rot3, v: &Vec3) -> Vec3 {
         let piece = &self.pieces[i];
-        let k = piece.primitive.kinematics(t - piece.start);
+        let k = piece.law(t);
         if piece.motion == Motion::CircularPlanar {
             r_gi * k.w_i.cross(&(r_gi.inverse() * v))
         } else {
@@ -414,13 +463,16 @@ impl ChainedTrajectory {
         let mut start = 0.0;
         for (i, segment) in plan.iter().enumerate() {
             positive(format!("segments[{i}].duration"), segment.duration)?;
-            let primitive = build_motion(segment.motion, &segment.parameters, segment.duration)
+            let origin = segment.time_origin;
+            let length = origin + segment.duration;
+            let primitive = build_motion(segment.motion, &segment.parameters, length)
                 .map_err(ChainError::Motion)?;
             let end = start + segment.duration;
             pieces.push(Piece {
                 motion: segment.motion,
                 start,
                 end,
+                origin,
                 primitive,
             });
             start = end + config.blend_s;
@@ -433,7 +485,7 @@ impl ChainedTrajectory {
                 step_s: config.step_s,
             });
         }
-        let first = pieces[0].primitive.kinematics(0.0);
+        let first = pieces[0].law(0.0);
         let laws = Laws {
             dv: vec![Vec3::zeros(); pieces.len() - 1],
             pieces,
@@ -500,7 +552,8 @@ impl ChainedTrajectory {
             let seam = self.laws.pieces[i].end;
             let next_start = self.laws.pieces[i + 1].start;
             self.extend_to(((seam / self.step).floor() as usize).min(last));
-            let target = self.laws.pieces[i + 1].primitive.kinematics(0.0).v_gi;
+            let next = &self.laws.pieces[i + 1];
+            let target = next.law(next.start).v_gi;
             let k_end = ((next_start / self.step).ceil() as usize).min(last);
             for _ in 0..8 {
                 let v_end = self.trial(k_end, next_start);
@@ -587,7 +640,8 @@ mod tests {
         config
     }
 
-    /// The fixed chain of [`config`], then its randomized chains for three seeds.
+    /// The fixed chain of [`config`], then its randomized chains for three seeds, and one with
+    /// drawn time origins of its random segments.
     fn chains() -> Vec<ChainedTrajectory> {
         let fixed = ChainedTrajectory::new(&config()).expect("the chain builds");
         let random = ChainConfig {
@@ -595,7 +649,13 @@ mod tests {
             ..config()
         };
         let seeded = [1, 2, 3].map(|seed| ChainedTrajectory::for_seed(&random, seed).unwrap());
-        std::iter::once(fixed).chain(seeded).collect()
+        let mut drawn = random.clone();
+        drawn.ranges.random_time_origin_s = [0.0, 1000.0];
+        let origins = ChainedTrajectory::for_seed(&drawn, 4).unwrap();
+        std::iter::once(fixed)
+            .chain(seeded)
+            .chain([origins])
+            .collect()
     }
 
     #[test]
@@ -714,6 +774,84 @@ mod tests {
         assert_eq!(
             fixed.plan(),
             ChainedTrajectory::new(&config()).unwrap().plan()
+        );
+    }
+
+    #[test]
+    fn random_segments_follow_their_primitive_from_the_drawn_time_origin() {
+        let drawn = ChainConfig {
+            randomize: true,
+            ranges: ChainRanges {
+                random_time_origin_s: [0.0, 1000.0],
+                ..config().ranges
+            },
+            ..config()
+        };
+        let plain = ChainConfig {
+            randomize: true,
+            ..config()
+        };
+        for seed in [7, 8] {
+            let chain = ChainedTrajectory::for_seed(&drawn, seed).unwrap();
+            let without = plain.plan(seed).unwrap();
+            // The origin is drawn after the segment's other draws: the first segment is the
+            // default chain's but for its origin; the later ones shift along the stream.
+            let first = &chain.plan()[0];
+            assert_eq!(
+                (first.motion, first.duration, &first.parameters),
+                (
+                    without[0].motion,
+                    without[0].duration,
+                    &without[0].parameters
+                )
+            );
+            assert!(without.iter().all(|s| s.time_origin == 0.0));
+            // Without origins the chains are those drawn before the option existed (pinned: a
+            // draw taken even for `[0, 0]` would shift every later segment's).
+            let pinned = match seed {
+                7 => (
+                    3.696,
+                    [0.6354412754199172, -0.5735746898895315, -0.5169395134934422],
+                ),
+                _ => (
+                    3.106,
+                    [-0.6767463503166293, 0.2988276964933098, -0.6728420209392576],
+                ),
+            };
+            assert_eq!((without[3].duration, without[3].parameters.axis), pinned);
+            for (planned, &(motion, start, end)) in chain.plan().iter().zip(&chain.segments()) {
+                if motion != Motion::Random {
+                    assert_eq!(planned.time_origin, 0.0, "{motion}");
+                    continue;
+                }
+                let origin = planned.time_origin;
+                assert!(origin > 0.0 && origin <= 1000.0, "{origin}");
+                let length = origin + planned.duration;
+                let primitive = build_motion(motion, &planned.parameters, length).unwrap();
+                for u in [0.0, 0.37, 1.0] {
+                    let t = start + u * (end - start);
+                    let (got, expected) = (
+                        chain.kinematics(t),
+                        primitive.kinematics(t - start + origin),
+                    );
+                    assert_eq!(got.w_i, expected.w_i, "{seed} at {t}");
+                    // The chain integrates `a_G` on its 1 ms grid from the velocity the transition
+                    // ends at, the primitive's at its origin (measured: a and v within 2.4e-7;
+                    // 1.8 m/s off in v when the transition aims at the primitive's `v(0)`).
+                    let (da, dv) = (
+                        (got.a_gi - expected.a_gi).norm(),
+                        (got.v_gi - expected.v_gi).norm(),
+                    );
+                    assert!(da < 1e-6 && dv < 1e-6, "{seed} at {t}: a {da:e}, v {dv:e}");
+                }
+            }
+        }
+        let text = "randomize = true\n[ranges]\nrandom_time_origin_s = [-1.0, 5.0]\n";
+        let parsed: ChainConfig = toml::from_str(text).unwrap();
+        let err = ChainedTrajectory::for_seed(&parsed, 1).err().unwrap();
+        assert_eq!(
+            err.to_string(),
+            "chain parameter `ranges.random_time_origin_s` must be [low, high] with 0 <= low <= high, got [-1, 5]"
         );
     }
 

@@ -353,6 +353,7 @@ mod tests {
                 speed,
                 ..MotionConfig::default()
             },
+            time_origin: 0.0,
         })
     }
 
@@ -470,6 +471,7 @@ mod tests {
                     direction,
                     ..MotionConfig::default()
                 },
+                time_origin: 0.0,
             })
         };
         let still = of(Motion::Static);
