@@ -389,6 +389,51 @@ fn of(
         .collect()
 }
 
+/// Per segment and block, the held-direction cells meeting the target in each configuration:
+/// from the start and from the estimate in force at it, over the seeds.
+fn held_met_by_segment(records: &[SegmentRecord]) -> String {
+    let mut md = format!(
+        "\nHeld-direction cells meeting `end <= {TOLERANCE} x` the reference per segment, over the seeds: \
+         from the segment's start, from the estimate in force at it (met / cells each):\n\n\
+         | estimator | segment | block | off | information | motion | motion+rewind |\n|---|---|---|---|---|---|---|\n"
+    );
+    for ((estimator, _, class), rs) in &by_segment(records) {
+        for (b, block) in BLOCKS.iter().enumerate() {
+            let met = |protection: &str| {
+                let (mut start, mut in_force) = ((0, 0), (0, 0));
+                for r in rs.iter().filter(|r| r.protection == protection) {
+                    let Some(end) = r.held_end[b] else { continue };
+                    for (reference, count) in [
+                        (r.held_start[b], &mut start),
+                        (r.held_in_force[b], &mut in_force),
+                    ] {
+                        if let Some(reference) = reference {
+                            count.0 += usize::from(end <= TOLERANCE * reference);
+                            count.1 += 1;
+                        }
+                    }
+                }
+                (start, in_force)
+            };
+            if met("off").0 .1 == 0 {
+                continue;
+            }
+            let cells = PROTECTIONS.map(|protection| match met(protection) {
+                ((_, 0), (_, 0)) => "-".to_string(),
+                (start, in_force) => {
+                    format!("{}/{}, {}/{}", start.0, start.1, in_force.0, in_force.1)
+                }
+            });
+            let _ = writeln!(
+                md,
+                "| {estimator} | {class} | {block} | {} |",
+                cells.join(" | ")
+            );
+        }
+    }
+    md
+}
+
 /// The held-direction cells `motion+rewind` misses from the segment's start, one row each, with
 /// the same segment's errors along the same directions without protection (`off`): start, first
 /// settled window and end, in the block's units (deg, m, s).
@@ -446,15 +491,19 @@ fn rewind_misses(records: &[SegmentRecord]) -> String {
 /// estimate each segment's first rewind went back to, from the segment's start and from the first
 /// hold's `t - W` (`window_s`); and the held cells meeting the target from the start or from the
 /// estimate in force at the start, with the largest distance of the end from the nearer of the
-/// two (`min(|end / start - 1|, |end / in force - 1|)`).
+/// two (`min(|end / start - 1|, |end / in force - 1|)`); and the segments whose first hold came
+/// more than `W` after the start (after the first settled window's sample), with how many of
+/// them end within 1% of the settled value in every held block (an estimator that records its
+/// sample at the first hold after the rewind, as the smoother does, ends there).
 fn rewind_landing(records: &[SegmentRecord], window_s: f64) -> String {
     let mut md = String::from(
         "
 Where `motion+rewind` went back to, per estimator: the estimate of each segment's first rewind, \
          in s from the segment's start and from the first hold's `t - W`; held cells meeting the target \
          from the start or from the estimate in force at the start, and the largest distance of the end \
-         from the nearer of the two:\n\n\
-         | estimator | rewinds | from the start (s) | before the start | from t - W (s) | at t - W (1 ms) | held, from the start or in force | end from the nearer |\n|---|---|---|---|---|---|---|---|\n",
+         from the nearer of the two; the segments whose first hold came more than `W` after the start, and \
+         how many of them end within 1% of the first settled window's value in every held block:\n\n\
+         | estimator | rewinds | from the start (s) | before the start | from t - W (s) | at t - W (1 ms) | held, from the start or in force | end from the nearer | first hold after W | of those, end at settled (1%) |\n|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let range = |v: &[f64]| {
         let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
@@ -493,9 +542,22 @@ Where `motion+rewind` went back to, per estimator: the estimate of each segment'
         if back.is_empty() {
             continue;
         }
+        let late: Vec<&&SegmentRecord> = rs
+            .iter()
+            .filter(|r| r.first_hold_t.is_some_and(|t| t - r.start_t > window_s))
+            .collect();
+        let at_settled = late
+            .iter()
+            .filter(|r| {
+                (0..3).all(|b| match (r.held_settled[b], r.held_end[b]) {
+                    (Some(settled), Some(end)) => (end / settled - 1.0).abs() <= 0.01,
+                    _ => true,
+                })
+            })
+            .count();
         let _ = writeln!(
             md,
-            "| {estimator} | {} | {} | {} | {} | {} | {} | {:.1}% |",
+            "| {estimator} | {} | {} | {} | {} | {} | {} | {:.1}% | {} | {at_settled} |",
             back.len(),
             range(&back),
             back.iter().filter(|&&b| b < 0.0).count(),
@@ -506,7 +568,8 @@ Where `motion+rewind` went back to, per estimator: the estimate of each segment'
             },
             from_w.iter().filter(|&&d| d.abs() < 1e-3).count(),
             cell((met, cells)),
-            100.0 * nearest
+            100.0 * nearest,
+            late.len()
         );
     }
     md
@@ -550,6 +613,7 @@ pub fn protection_markdown(
     }
     md.push_str(&rewind_landing(records, window_s));
     md.push_str(&rewind_misses(records));
+    md.push_str(&held_met_by_segment(records));
     md.push_str(
         "\nHeld-direction error `|U_b^T e_b|`, mean over the seeds [largest]: end / start, off / information / motion / motion+rewind; \
          end / settled (from the first settled window), off / motion / motion+rewind:\n\n\
@@ -850,7 +914,7 @@ mod tests {
     }
 
     #[test]
-    fn each_held_cell_the_rewind_misses_is_listed_with_the_same_segment_unprotected() {
+    fn each_held_cell_the_rewind_misses_is_listed_and_counted_per_segment() {
         // Held translation: start 2.0, settled 4.0; the rewind ends at 2.3 (> 1.1 x 2.0, and
         // x 2.0 in force: both missed), off at 0.9.
         let records = [
@@ -874,6 +938,15 @@ mod tests {
                 ..record("motion+rewind", [1.0, 2.0, 1.0], [1.0, 2.1, 1.0])
             },
         ];
+        // Per segment: off meets both readings; the rewind meets the start on seeds 3 and 4 and
+        // the estimate in force on seeds 2 and 4; no other configuration ran.
+        assert_eq!(
+            held_met_by_segment(&records)
+                .lines()
+                .filter(|l| l.starts_with("| msckf"))
+                .collect::<Vec<_>>(),
+            ["| msckf | one-axis-rotation | translation | 1/1, 1/1 | - | - | 2/4, 2/4 |"]
+        );
         let md = rewind_misses(&records);
         let rows: Vec<&str> = md.lines().filter(|l| l.starts_with("| msckf")).collect();
         assert_eq!(
@@ -902,13 +975,22 @@ mod tests {
                 rewound_to_t: Some(21.9 - 1.5),
                 ..record("motion+rewind", [1.0, 2.0, 1.0], [1.0, 2.1, 1.0])
             },
+            // Seed 3: first hold 1.6 s after the start (after W), back to its t - W, 0.1 s after
+            // the start; end 2.01 within 1% of 2.0 settled (and within 0.5% of the start's 2.0).
+            SegmentRecord {
+                seed: 3,
+                first_hold_t: Some(22.1),
+                rewound_to_t: Some(22.1 - 1.5),
+                held_settled: [None, Some(2.0), None],
+                ..record("motion+rewind", [1.0, 2.0, 1.0], [1.0, 2.01, 1.0])
+            },
             record("motion", [1.0, 2.0, 1.0], [1.0, 9.0, 1.0]),
         ];
         let md = rewind_landing(&records, 1.5);
         let rows: Vec<&str> = md.lines().filter(|l| l.starts_with("| ")).skip(1).collect();
         assert_eq!(
             rows,
-            ["| msckf | 2 | -0.200 .. -0.100 | 2 | -0.100 .. +0.000 | 1 | 2/2 (1.00) | 5.0% |"],
+            ["| msckf | 3 | -0.200 .. +0.100 | 2 | -0.100 .. +0.000 | 2 | 3/3 (1.00) | 5.0% | 1 | 1 |"],
             "{md}"
         );
     }
