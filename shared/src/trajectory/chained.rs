@@ -846,13 +846,6 @@ mod tests {
                 }
             }
         }
-        let text = "randomize = true\n[ranges]\nrandom_time_origin_s = [-1.0, 5.0]\n";
-        let parsed: ChainConfig = toml::from_str(text).unwrap();
-        let err = ChainedTrajectory::for_seed(&parsed, 1).err().unwrap();
-        assert_eq!(
-            err.to_string(),
-            "chain parameter `ranges.random_time_origin_s` must be [low, high] with 0 <= low <= high, got [-1, 5]"
-        );
     }
 
     #[test]
@@ -876,12 +869,21 @@ mod tests {
         let parsed: ChainConfig = toml::from_str(text).unwrap();
         assert_eq!(parsed.segments.len(), 1);
         assert!(!parsed.randomize);
-        let text = "randomize = true\n[ranges]\nspeed = [1.0, 0.5]\n";
-        let parsed: ChainConfig = toml::from_str(text).unwrap();
-        let err = ChainedTrajectory::for_seed(&parsed, 1).err().unwrap();
+        let range_error = |ranges: &str| {
+            let text = format!("randomize = true\n[ranges]\n{ranges}\n");
+            let parsed: ChainConfig = toml::from_str(&text).unwrap();
+            ChainedTrajectory::for_seed(&parsed, 1)
+                .err()
+                .unwrap()
+                .to_string()
+        };
         assert_eq!(
-            err.to_string(),
+            range_error("speed = [1.0, 0.5]"),
             "chain parameter `ranges.speed` must be [low, high] with 0 < low <= high, got [1, 0.5]"
+        );
+        assert_eq!(
+            range_error("random_time_origin_s = [-1.0, 5.0]"),
+            "chain parameter `ranges.random_time_origin_s` must be [low, high] with 0 <= low <= high, got [-1, 5]"
         );
         assert!(toml::from_str::<ChainConfig>("blend = 1.0").is_err());
         // A step so small the chain would not fit in memory: refused before integrating.
