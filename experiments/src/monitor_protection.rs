@@ -415,10 +415,14 @@ fn held_met_by_segment(records: &[SegmentRecord]) -> String {
                 }
                 (start, in_force)
             };
-            if met("off").0 .1 == 0 {
+            let counts = PROTECTIONS.map(met);
+            if counts
+                .iter()
+                .all(|(start, in_force)| start.1 == 0 && in_force.1 == 0)
+            {
                 continue;
             }
-            let cells = PROTECTIONS.map(|protection| match met(protection) {
+            let cells = counts.map(|counts| match counts {
                 ((_, 0), (_, 0)) => "-".to_string(),
                 (start, in_force) => {
                     format!("{}/{}, {}/{}", start.0, start.1, in_force.0, in_force.1)
@@ -492,9 +496,10 @@ fn rewind_misses(records: &[SegmentRecord]) -> String {
 /// hold's `t - W` (`window_s`); and the held cells meeting the target from the start or from the
 /// estimate in force at the start, with the largest distance of the end from the nearer of the
 /// two (`min(|end / start - 1|, |end / in force - 1|)`); and the segments whose first hold came
-/// more than `W` after the start (after the first settled window's sample), with how many of
-/// them end within 1% of the settled value in every held block (an estimator that records its
-/// sample at the first hold after the rewind, as the smoother does, ends there).
+/// more than `W` after the start (at or after the first settled window's sample, the first
+/// estimate at or after `start + W`), with how many of them end within 1% of the settled value in
+/// every held block (when the hold falls on the settled sample itself, an estimator that records
+/// that sample after the rewind, as the smoother does, ends there).
 fn rewind_landing(records: &[SegmentRecord], window_s: f64) -> String {
     let mut md = String::from(
         "
@@ -939,13 +944,23 @@ mod tests {
             },
         ];
         // Per segment: off meets both readings; the rewind meets the start on seeds 3 and 4 and
-        // the estimate in force on seeds 2 and 4; no other configuration ran.
+        // the estimate in force on seeds 2 and 4; no other configuration ran. A circle (the next
+        // segment) run with `motion` only ends at 2.1 against 2.0 and in force 2.0: met both.
+        let circle = SegmentRecord {
+            segment: 2,
+            class: "circular-planar".into(),
+            ..record("motion", [1.0, 2.0, 1.0], [1.0, 2.1, 1.0])
+        };
+        let with_circle: Vec<SegmentRecord> = records.iter().cloned().chain([circle]).collect();
         assert_eq!(
-            held_met_by_segment(&records)
+            held_met_by_segment(&with_circle)
                 .lines()
                 .filter(|l| l.starts_with("| msckf"))
                 .collect::<Vec<_>>(),
-            ["| msckf | one-axis-rotation | translation | 1/1, 1/1 | - | - | 2/4, 2/4 |"]
+            [
+                "| msckf | one-axis-rotation | translation | 1/1, 1/1 | - | - | 2/4, 2/4 |",
+                "| msckf | circular-planar | translation | - | - | 1/1, 1/1 | - |"
+            ]
         );
         let md = rewind_misses(&records);
         let rows: Vec<&str> = md.lines().filter(|l| l.starts_with("| msckf")).collect();
@@ -984,13 +999,22 @@ mod tests {
                 held_settled: [None, Some(2.0), None],
                 ..record("motion+rewind", [1.0, 2.0, 1.0], [1.0, 2.01, 1.0])
             },
+            // Seed 4: first hold 1.7 s after the start, back to its t - W; end 2.1, 5% off the
+            // settled 2.0 (late, not at settled; met from the start).
+            SegmentRecord {
+                seed: 4,
+                first_hold_t: Some(22.2),
+                rewound_to_t: Some(22.2 - 1.5),
+                held_settled: [None, Some(2.0), None],
+                ..record("motion+rewind", [1.0, 2.0, 1.0], [1.0, 2.1, 1.0])
+            },
             record("motion", [1.0, 2.0, 1.0], [1.0, 9.0, 1.0]),
         ];
         let md = rewind_landing(&records, 1.5);
         let rows: Vec<&str> = md.lines().filter(|l| l.starts_with("| ")).skip(1).collect();
         assert_eq!(
             rows,
-            ["| msckf | 3 | -0.200 .. +0.100 | 2 | -0.100 .. +0.000 | 2 | 3/3 (1.00) | 5.0% | 1 | 1 |"],
+            ["| msckf | 4 | -0.200 .. +0.200 | 2 | -0.100 .. +0.000 | 3 | 4/4 (1.00) | 5.0% | 2 | 1 |"],
             "{md}"
         );
     }
