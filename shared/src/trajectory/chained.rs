@@ -33,7 +33,7 @@
 //! acceleration (magnitude from its range, direction uniform on the sphere), the scalars uniform
 //! in their [`ChainRanges`] ranges, and, with a non-zero `random_time_origin_s`, the local time at
 //! which a `random` segment starts its primitive (else every random segment turns through the
-//! same stretch of its fixed sinusoids, rotated), all from the
+//! same stretch of tumbling, rotated), all from the
 //! ChaCha8 stream [`CHAIN_STREAM`] of the seed (so the chain does not change the simulator's
 //! noise draws, and the same seed gives the same chain on any thread). The primitives keep their
 //! definitions (INTERFACE.md, [`build_motion`]): the rotating ones turn about `k` in {I}; in the
@@ -103,10 +103,10 @@ pub struct ChainRanges {
     /// s. Where each `random` segment starts its primitive (its [`PlannedSegment::time_origin`]):
     /// `random`'s joint angles are fixed sums of sinusoids (`build_motion`), so with the default
     /// `[0, 0]` every random segment of every seed turns through the same stretch of its rates,
-    /// rotated by its drawn axis (which changes no rate magnitude or one-axis statistic); a wide range such as `[0,
-    /// 1000]` gives each one its own stretch of the non-repeating tumbling. `0 <= low <= high`;
-    /// drawn only when `high > 0`, after the segment's other draws, so the default chains do not
-    /// change.
+    /// rotated by its drawn axis (which changes no rate magnitude or one-axis statistic); a wide
+    /// range such as `[0, 1000]` gives each one its own stretch of the non-repeating tumbling.
+    /// `0 <= low <= high`; drawn only when `high > 0`, after the segment's other draws, so the
+    /// default chains do not change.
     pub random_time_origin_s: [f64; 2],
 }
 
