@@ -1065,6 +1065,50 @@ mod tests {
     }
 
     #[test]
+    fn the_circles_called_constant_rate_accel_with_drawn_origins_move_nearly_along_their_axis() {
+        // docs/MONITOR.md, "Random segments from drawn time origins": the circles of seeds 1007,
+        // 3008, 4009 and 5005 are called constant-rate-accel there. A circle keeps the body
+        // velocity it entered with; on those four it lies within 21 deg of the axis, so `a_G =
+        // w x v` is small and nearly constant over a window, and both constant-rate rules can
+        // hold. The angle and `|a_G|` halfway through each of the 50 circles of 1000-5009:
+        let mut scenario = MonitorScenario::builtin();
+        scenario.chain.ranges.random_time_origin_s = [0.0, 1000.0];
+        let mut circles: Vec<(f64, u64, f64)> = (1..=5)
+            .flat_map(|set| (0..10).map(move |i| 1000 * set + i))
+            .flat_map(|seed| {
+                let chain = ChainedTrajectory::for_seed(&scenario.chain, seed).unwrap();
+                let circles: Vec<(f64, u64, f64)> = chain
+                    .segments()
+                    .into_iter()
+                    .zip(chain.plan())
+                    .filter(|((m, _, _), _)| *m == Motion::CircularPlanar)
+                    .map(|((_, s, e), planned)| {
+                        let k = Vec3::from(planned.parameters.axis).normalize();
+                        let mid = chain.kinematics(0.5 * (s + e));
+                        let v_i = mid.r_ig * mid.v_gi;
+                        let along = v_i.dot(&k);
+                        let angle = (v_i - k * along).norm().atan2(along.abs()).to_degrees();
+                        (angle, seed, mid.a_gi.norm())
+                    })
+                    .collect();
+                circles
+            })
+            .collect();
+        circles.sort_by(|a, b| a.0.total_cmp(&b.0));
+        // Measured: 1007 5.0 deg (|a_G| 0.06 m/s^2), 5005 7.0 (0.10), 4002 12.7 (0.21, called
+        // a circle), 4009 16.3 (0.18), 3008 20.7 (0.12); then 23.5 deg and more.
+        println!("{:?}", &circles[..6]);
+        assert_eq!(circles.len(), 50);
+        let closest: Vec<u64> = circles[..5].iter().map(|c| c.1).collect();
+        assert_eq!(closest, [1007, 5005, 4002, 4009, 3008]);
+        assert!(
+            circles[4].0 < 21.0 && circles[5].0 > 23.0,
+            "{:?}",
+            &circles[..6]
+        );
+    }
+
+    #[test]
     fn parts_parse_with_an_error_naming_the_choices() {
         assert_eq!(
             "detection".parse::<MonitorPart>(),
