@@ -980,6 +980,15 @@ mod tests {
         // Seed 1: back to 0.2 s before the start (0.1 s before t - W), held end 2.3 against 2.0
         // at the start (a miss) and 2.25 in force (met; 2.2% from it). Seed 2: back to t - W
         // itself, end 2.1 against 2.0 at both (met; 5.0% from both).
+        // A first hold at `hold`, rewound to its `t - W`, the held end `end` against 2.0 at the
+        // start, in force and settled.
+        let late = |seed: u64, hold: f64, end: f64| SegmentRecord {
+            seed,
+            first_hold_t: Some(hold),
+            rewound_to_t: Some(hold - 1.5),
+            held_settled: [None, Some(2.0), None],
+            ..record("motion+rewind", [1.0, 2.0, 1.0], [1.0, end, 1.0])
+        };
         let records = [
             SegmentRecord {
                 held_in_force: [None, Some(2.25), None],
@@ -992,22 +1001,10 @@ mod tests {
             },
             // Seed 3: first hold 1.6 s after the start (after W), back to its t - W, 0.1 s after
             // the start; end 2.01 within 1% of 2.0 settled (and within 0.5% of the start's 2.0).
-            SegmentRecord {
-                seed: 3,
-                first_hold_t: Some(22.1),
-                rewound_to_t: Some(22.1 - 1.5),
-                held_settled: [None, Some(2.0), None],
-                ..record("motion+rewind", [1.0, 2.0, 1.0], [1.0, 2.01, 1.0])
-            },
+            late(3, 22.1, 2.01),
             // Seed 4: first hold 1.7 s after the start, back to its t - W; end 2.1, 5% off the
             // settled 2.0 (late, not at settled; met from the start).
-            SegmentRecord {
-                seed: 4,
-                first_hold_t: Some(22.2),
-                rewound_to_t: Some(22.2 - 1.5),
-                held_settled: [None, Some(2.0), None],
-                ..record("motion+rewind", [1.0, 2.0, 1.0], [1.0, 2.1, 1.0])
-            },
+            late(4, 22.2, 2.1),
             record("motion", [1.0, 2.0, 1.0], [1.0, 9.0, 1.0]),
         ];
         let md = rewind_landing(&records, 1.5);
