@@ -201,3 +201,56 @@ fn experiment_monitor_reads_a_scenario_file() {
     let err = String::from_utf8_lossy(&zero.stderr);
     assert!(!zero.status.success() && err.contains("--runs"), "{err}");
 }
+
+/// `--only protection` writes, next to `protection.json`, the flags each estimator's own detectors
+/// raise in the random segments (`protection-random.json`, one record per estimator and
+/// configuration), and `protection.md` ends with their table.
+#[test]
+fn experiment_monitor_protection_records_the_flags_in_random_segments() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("short.toml");
+    let scenario = "runs = 1\nfirst_seed = 3\n[chain]\nrandomize = false\nsegments = [\n    \
+        { motion = \"random\", duration = 3.0 },\n    \
+        { motion = \"one-axis-rotation\", duration = 3.0 },\n    \
+        { motion = \"random\", duration = 3.0 },\n]\n";
+    std::fs::write(&file, scenario).unwrap();
+    let out = dir.path().join("out");
+    let run = vicalib(&[
+        "experiment",
+        "monitor",
+        "--only",
+        "protection",
+        "--scenario",
+        path(&file),
+        "--out",
+        path(&out),
+    ]);
+    assert_success(&run);
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("protection-random.json")).unwrap())
+            .unwrap();
+    let runs = json.as_array().unwrap();
+    let mut kinds: Vec<(String, String)> = runs
+        .iter()
+        .map(|r| {
+            assert_eq!(r["seed"], 3);
+            // Estimates from 1 s into each random segment to its end (the transitions are
+            // outside the segments): 2 s each at the camera's 10 Hz.
+            let n = r["estimates"].as_u64().unwrap();
+            assert!((38..=42).contains(&n), "{r}");
+            assert_eq!(r["unmatched"], 0, "{r}");
+            (
+                r["estimator"].as_str().unwrap().to_owned(),
+                r["protection"].as_str().unwrap().to_owned(),
+            )
+        })
+        .collect();
+    kinds.sort();
+    kinds.dedup();
+    assert_eq!(kinds.len(), 8, "{kinds:?}");
+    let md = std::fs::read_to_string(out.join("protection.md")).unwrap();
+    assert!(
+        md.contains("The estimators' own detectors in random segments"),
+        "{md}"
+    );
+}

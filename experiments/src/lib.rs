@@ -5,6 +5,7 @@ pub mod consistency;
 pub mod job;
 pub mod monitor;
 pub mod monitor_protection;
+pub mod monitor_random_flags;
 pub mod pipeline;
 pub mod plots;
 pub mod prediction;

@@ -323,6 +323,10 @@ fn window_place(segments: &[(Motion, f64, f64)], from: f64, to: f64) -> usize {
     }
 }
 
+/// The start of a random segment left out of its false flags (s): the issue's "no flag during
+/// random segments after the first second".
+pub const RANDOM_GRACE_S: f64 = 1.0;
+
 /// Whether the class has directions it cannot support (a degenerate segment).
 pub fn is_degenerate(motion: Motion) -> bool {
     let class = Classification { motion, axis: None };
@@ -378,7 +382,7 @@ pub fn score(
         if t - window_s >= start {
             tally(&mut scores.settled, label, class.motion);
         }
-        if label == Motion::Random && t >= start + 1.0 {
+        if label == Motion::Random && t >= start + RANDOM_GRACE_S {
             let (flagged, one_axis) = (
                 is_degenerate(class.motion),
                 check.one_axis(chain, t, window_s),

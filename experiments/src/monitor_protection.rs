@@ -38,6 +38,7 @@ use vicalib_shared::trajectory::{ChainedTrajectory, Motion};
 use vicalib_smoother::{run_smoother_detailed, SmootherConfig};
 
 use crate::monitor::{is_degenerate, simulate_seed, MonitorScenario};
+use crate::monitor_random_flags::{random_flags, random_flags_markdown, RandomFlags};
 use crate::plots::{line_plot, Line};
 
 /// A cell meets the target when `end <= TOLERANCE * start`.
@@ -93,12 +94,14 @@ pub struct SegmentRecord {
     pub flagged_block: Option<String>,
 }
 
-/// One run: its calibration error over time and its degenerate segments.
+/// One run: its calibration error over time, its degenerate segments and its flags in the random
+/// segments.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ProtectionRun {
     /// `(t, [rotation deg, translation m, |t_d| s])` per estimate.
     pub errors: Vec<(f64, [f64; 3])>,
     pub segments: Vec<SegmentRecord>,
+    pub random: RandomFlags,
 }
 
 /// The block error vectors of a sample: rotation (deg), translation (m), time offset (s).
@@ -293,6 +296,13 @@ pub fn run_protection(
         })
         .collect();
     let global_pose = data.sensor.global_pose.is_some();
+    let times: Vec<f64> = history.samples.iter().map(|s| s.t).collect();
+    let random = random_flags(
+        (seed, estimator, protection),
+        &chain.segments(),
+        &times,
+        &flags,
+    );
     let segments = chain
         .segments()
         .into_iter()
@@ -312,7 +322,11 @@ pub fn run_protection(
             segment_record((seed, estimator, protection), (k, s.0, s.1, s.2), &view)
         })
         .collect();
-    Ok(ProtectionRun { errors, segments })
+    Ok(ProtectionRun {
+        errors,
+        segments,
+        random,
+    })
 }
 
 /// `(met, cells)` per (estimator, protection): the three blocks' norms, the held directions
@@ -752,7 +766,8 @@ fn convergence(estimator: &str, runs: &[(&ProtectionRun, f64)]) -> ConvergenceRo
 }
 
 /// Runs both estimators in every configuration for every seed, `chains[i]` the chain of
-/// `seeds[i]` (in parallel over the runs; each run depends only on its seed) and writes `protection.json`, `protection.md` and
+/// `seeds[i]` (in parallel over the runs; each run depends only on its seed) and writes `protection.json`,
+/// `protection-random.json` (the flags in random segments, [`crate::monitor_random_flags`]), `protection.md` and
 /// `monitor-protection-{estimator}.svg` (the first seed) into `out`; returns the markdown.
 pub fn run_protection_experiment(
     scenario: &MonitorScenario,
@@ -808,7 +823,15 @@ pub fn run_protection_experiment(
             .map_err(|e| format!("{}: {e}", out.join(name).display()))
     };
     write("protection.json", json.as_bytes())?;
-    let md = protection_markdown(&records, &converged, scenario.monitor.window_s);
+    let random: Vec<RandomFlags> = runs.iter().map(|r| r.random.clone()).collect();
+    let json = serde_json::to_string_pretty(&random).map_err(|e| e.to_string())?;
+    write("protection-random.json", json.as_bytes())?;
+    let mut md = protection_markdown(&records, &converged, scenario.monitor.window_s);
+    let order: Vec<(&str, &str)> = ESTIMATORS
+        .iter()
+        .flat_map(|&e| PROTECTIONS.map(|p| (e, p)))
+        .collect();
+    md.push_str(&random_flags_markdown(&random, &order));
     write("protection.md", md.as_bytes())?;
     Ok(md)
 }
