@@ -118,6 +118,10 @@ pub fn random_flags(
     out
 }
 
+/// A row of the listing of [`random_flags_markdown`]: estimator, seed and the row's last four
+/// cells; the configurations with the same key share the row.
+type ListingKey<'a> = (&'a str, u64, String);
+
 /// The markdown: per estimator and configuration, the flagged estimates over all seeds; then
 /// every seed with a flag, its first and last flagged time and what flagged.
 pub fn random_flags_markdown(runs: &[RandomFlags], order: &[(&str, &str)]) -> String {
@@ -161,8 +165,7 @@ pub fn random_flags_markdown(runs: &[RandomFlags], order: &[(&str, &str)]) -> St
          given at):\n\n\
          | estimator | seed | protection | flagged | first (s) | last (s) | reasons |\n|---|---|---|---|---|---|---|\n",
     );
-    // (estimator, seed, the row's last four cells) -> configurations, in the order of `runs`.
-    let mut rows: Vec<((&str, u64, String), Vec<&str>)> = Vec::new();
+    let mut rows: Vec<(ListingKey, Vec<&str>)> = Vec::new();
     for r in flagged {
         let mut reasons: BTreeMap<&str, usize> = BTreeMap::new();
         for reason in r.flagged.iter().flat_map(|(_, rs)| rs) {
