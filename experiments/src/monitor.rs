@@ -185,6 +185,9 @@ pub struct SeedScores {
     /// ([`TrueRateCheck`]), and the flagged ones among them.
     pub random_one_axis: usize,
     pub false_flags_one_axis: usize,
+    /// The times (s) of the false flags, in order (absent from files written before the field).
+    #[serde(default)]
+    pub false_flag_times: Vec<f64>,
 }
 
 /// How [`score`] judges the true motion of a random segment's window `(t - W, t]`: the
@@ -391,6 +394,9 @@ pub fn score(
             scores.false_flags += usize::from(flagged);
             scores.random_one_axis += usize::from(one_axis);
             scores.false_flags_one_axis += usize::from(flagged && one_axis);
+            if flagged {
+                scores.false_flag_times.push(t);
+            }
         }
     }
     for (&(motion, start, end), planned) in segments.iter().zip(chain.plan()) {
@@ -685,9 +691,31 @@ pub fn markdown(scores: &[SeedScores]) -> String {
         "\nFalse flags in random segments after their first second: {flags} of {samples} samples. \
          The true rate over the window turns about at most one axis at `T_rot` (the classifier's \
          rotation-axis count on the noise-free rate) at {one_axis} of the {samples}, \
-         {flags_one_axis} of the {flags} flagged."
+         {flags_one_axis} of the {flags} flagged.{}",
+        false_flag_places(scores)
     );
     md
+}
+
+/// Where the false flags are: ` At seed S: t1, t2 s; ...` over the seeds with one, empty without.
+fn false_flag_places(scores: &[SeedScores]) -> String {
+    let places: Vec<String> = scores
+        .iter()
+        .filter(|s| !s.false_flag_times.is_empty())
+        .map(|s| {
+            let times: Vec<String> = s
+                .false_flag_times
+                .iter()
+                .map(|t| format!("{t:.2}"))
+                .collect();
+            format!("seed {} at {} s", s.seed, times.join(", "))
+        })
+        .collect();
+    if places.is_empty() {
+        String::new()
+    } else {
+        format!(" Flagged: {}.", places.join("; "))
+    }
 }
 
 /// Labels and classes over time for one seed (class index as in `Motion::ALL`; instant label -1:
@@ -793,6 +821,8 @@ mod tests {
             .collect();
         let s = score(7, &chain, &timeline, 1.0, &CHECK);
         assert_eq!((s.false_flags, s.random_samples), (1, 31));
+        assert_eq!(s.false_flag_times.len(), 1);
+        assert!((s.false_flag_times[0] - 2.0).abs() < 1e-12);
         // The random primitive's first 4 s hold no window about one axis.
         assert_eq!((s.random_one_axis, s.false_flags_one_axis), (0, 0));
         assert_eq!(s.latencies.len(), 1);
@@ -876,9 +906,10 @@ mod tests {
         );
         let s = score(1, &chain_from(0.0), &timeline, 1.5, &CHECK);
         assert_eq!((s.false_flags, s.random_one_axis), (2, 0));
-        let md = markdown(&[s]);
+        let md = markdown(&[s.clone(), SeedScores { seed: 2, ..s }]);
         assert!(
-            md.contains("turns about at most one axis at `T_rot` (the classifier's rotation-axis count on the noise-free rate) at 0 of the 31, 0 of the 2 flagged."),
+            md.contains("turns about at most one axis at `T_rot` (the classifier's rotation-axis count on the noise-free rate) at 0 of the 62, 0 of the 4 flagged. \
+                Flagged: seed 1 at 1.50, 2.70 s; seed 2 at 1.50, 2.70 s."),
             "{md}"
         );
     }
