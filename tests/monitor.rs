@@ -204,7 +204,8 @@ fn experiment_monitor_reads_a_scenario_file() {
 
 /// `--only protection` writes, next to `protection.json`, the flags each estimator's own detectors
 /// raise in the random segments (`protection-random.json`, one record per estimator and
-/// configuration), and `protection.md` ends with their table.
+/// configuration), and `protection.md` ends with their table, a row per estimator and
+/// configuration.
 #[test]
 fn experiment_monitor_protection_records_the_flags_in_random_segments() {
     let dir = tempfile::tempdir().unwrap();
@@ -230,27 +231,61 @@ fn experiment_monitor_protection_records_the_flags_in_random_segments() {
         serde_json::from_str(&std::fs::read_to_string(out.join("protection-random.json")).unwrap())
             .unwrap();
     let runs = json.as_array().unwrap();
-    let mut kinds: Vec<(String, String)> = runs
+    let count = |v: &serde_json::Value| v.as_u64().unwrap();
+    let mut kinds: Vec<(String, String, u64, u64)> = runs
         .iter()
         .map(|r| {
             assert_eq!(r["seed"], 3);
-            // Estimates from 1 s into each random segment to its end (the transitions are
-            // outside the segments): 2 s each at the camera's 10 Hz.
-            let n = r["estimates"].as_u64().unwrap();
-            assert!((38..=42).contains(&n), "{r}");
             assert_eq!(r["unmatched"], 0, "{r}");
+            let protection = r["protection"].as_str().unwrap();
+            let mut flagged = 0;
+            for part in [&r["first"], &r["later"]] {
+                // The classifier runs only where it holds.
+                let runs_classifier = protection.starts_with("motion");
+                assert_eq!(part["motion_held"].is_null(), !runs_classifier, "{r}");
+                let n = count(&part["estimates"]);
+                let any = count(&part["information_any"]);
+                let held = part["motion_held"].as_u64().unwrap_or(0);
+                assert!(any <= n && held <= n, "{r}");
+                flagged = flagged.max(any).max(held);
+            }
+            assert!(
+                r["flagged"].as_array().unwrap().len() as u64 >= flagged,
+                "{r}"
+            );
             (
                 r["estimator"].as_str().unwrap().to_owned(),
-                r["protection"].as_str().unwrap().to_owned(),
+                protection.to_owned(),
+                count(&r["first"]["estimates"]),
+                count(&r["later"]["estimates"]),
             )
         })
         .collect();
     kinds.sort();
     kinds.dedup();
     assert_eq!(kinds.len(), 8, "{kinds:?}");
+    for (estimator, protection, first, later) in &kinds {
+        // From 1 s into each random segment to its end (the transitions are outside the
+        // segments): 2 s each at the camera's 10 Hz, about 20 estimates, one more or less for a
+        // frame at an edge (an estimate's IMU time is its stamp minus the estimated `t_d`).
+        assert!(
+            (19..=21).contains(first) && (19..=21).contains(later),
+            "{estimator} {protection}: {first} {later}"
+        );
+        // Every configuration of an estimator sees the same estimates.
+        let same = kinds.iter().filter(|k| &k.0 == estimator);
+        assert!(
+            same.clone().all(|k| (k.2, k.3) == (*first, *later)),
+            "{kinds:?}"
+        );
+    }
     let md = std::fs::read_to_string(out.join("protection.md")).unwrap();
-    assert!(
-        md.contains("The estimators' own detectors in random segments"),
-        "{md}"
-    );
+    let table = md
+        .split("The estimators' own detectors in random segments")
+        .nth(1)
+        .unwrap_or_else(|| panic!("no table of the random segments: {md}"));
+    for (estimator, protection, _, _) in &kinds {
+        let row = format!("| {estimator} | {protection} | ");
+        assert!(table.contains(&row), "{row}: {table}");
+    }
 }

@@ -330,6 +330,14 @@ fn window_place(segments: &[(Motion, f64, f64)], from: f64, to: f64) -> usize {
 /// random segments after the first second".
 pub const RANDOM_GRACE_S: f64 = 1.0;
 
+/// Whether `t` lies in a random segment of `segments` (`ChainedTrajectory::segments`: each
+/// segment alone, its transitions outside it) at least [`RANDOM_GRACE_S`] after its start.
+pub fn in_random_after_grace(segments: &[(Motion, f64, f64)], t: f64) -> bool {
+    segments
+        .iter()
+        .any(|&(m, start, end)| m == Motion::Random && t >= start + RANDOM_GRACE_S && t <= end)
+}
+
 /// Whether the class has directions it cannot support (a degenerate segment).
 pub fn is_degenerate(motion: Motion) -> bool {
     let class = Classification { motion, axis: None };
@@ -385,7 +393,7 @@ pub fn score(
         if t - window_s >= start {
             tally(&mut scores.settled, label, class.motion);
         }
-        if label == Motion::Random && t >= start + RANDOM_GRACE_S {
+        if in_random_after_grace(&segments, t) {
             let (flagged, one_axis) = (
                 is_degenerate(class.motion),
                 check.one_axis(chain, t, window_s),

@@ -297,9 +297,11 @@ pub fn run_protection(
         .collect();
     let global_pose = data.sensor.global_pose.is_some();
     let times: Vec<f64> = history.samples.iter().map(|s| s.t).collect();
+    let classifier = monitor.protect && monitor.hold.motion();
     let random = random_flags(
         (seed, estimator, protection),
         &chain.segments(),
+        classifier,
         &times,
         &flags,
     );
@@ -360,7 +362,7 @@ pub fn fractions(records: &[SegmentRecord]) -> Fractions {
 }
 
 /// `met/n (fraction)`, `-` without cells.
-fn cell((met, n): (usize, usize)) -> String {
+pub(crate) fn cell((met, n): (usize, usize)) -> String {
     if n == 0 {
         "-".to_string()
     } else {
