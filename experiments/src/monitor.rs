@@ -1071,14 +1071,9 @@ mod tests {
         for seed in [4000, 4001] {
             let (chain, data, states, th) = seed_on_truth(&scenario, seed);
             let segments = chain.segments();
-            let in_random = |t: f64| {
-                segments
-                    .iter()
-                    .any(|&(m, s, e)| m == Motion::Random && s + 1.0 <= t && t <= e)
-            };
             let flagged: Vec<(f64, Classification)> = classify_stream(&data.imu, &states, 1.5, &th)
                 .into_iter()
-                .filter(|(t, c)| in_random(*t) && is_degenerate(c.motion))
+                .filter(|(t, c)| in_random_after_grace(&segments, *t) && is_degenerate(c.motion))
                 .collect();
             // Measured: one window each, at 74.9 s and 77.3 s (14.7 s into the last random
             // segment), a one-axis rotation; true RMS rate 0.40 and 0.41 rad/s, 0.029 rad/s of it
@@ -1148,6 +1143,65 @@ mod tests {
             circles[4].0 < 21.0 && circles[5].0 > 23.0,
             "{:?}",
             &circles[..6]
+        );
+    }
+
+    #[test]
+    fn the_circles_called_constant_rate_accel_with_drawn_origins_fit_both_rules() {
+        // docs/MONITOR.md, "Random segments from drawn time origins": which rule makes the
+        // settled samples of those four circles constant-rate-accel, classified as in the
+        // evaluation (noisy IMU, the MSCKF's states). Classified again with `T_a` = 0, where the
+        // constant-rate-accel rule cannot hold, a window whose circle rule and its edge rule
+        // hold is a circle; one where either fails falls to one-axis-rotation or above.
+        let mut scenario = MonitorScenario::builtin();
+        scenario.chain.ranges.random_time_origin_s = [0.0, 1000.0];
+        let window = scenario.monitor.window_s;
+        let per_seed: Vec<(u64, usize, usize)> = [1007, 3008, 4009, 5005]
+            .par_iter()
+            .map(|&seed| {
+                let chain = ChainedTrajectory::for_seed(&scenario.chain, seed).unwrap();
+                let data = simulate_seed(&scenario, &chain, seed).unwrap();
+                let history = run_msckf(&data, &MsckfConfig::default()).unwrap();
+                let report = monitor_history(&data, &history, &scenario.monitor);
+                let states: Vec<StateSample> = history
+                    .samples
+                    .iter()
+                    .map(|s| StateSample {
+                        t: s.t,
+                        state: s.imu,
+                    })
+                    .collect();
+                let without_accel = Thresholds {
+                    acceleration: 0.0,
+                    ..report.thresholds
+                };
+                let again = classify_stream(&data.imu, &states, window, &without_accel);
+                let (_, start, end) = chain
+                    .segments()
+                    .into_iter()
+                    .find(|s| s.0 == Motion::CircularPlanar)
+                    .unwrap();
+                let settled = |t: f64| t - window >= start && t <= end;
+                let called: Vec<f64> = report
+                    .timeline
+                    .iter()
+                    .filter(|(t, c)| settled(*t) && c.motion == Motion::ConstantRateAccel)
+                    .map(|(t, _)| *t)
+                    .collect();
+                let circles = again
+                    .iter()
+                    .filter(|(t, c)| called.contains(t) && c.motion == Motion::CircularPlanar)
+                    .count();
+                (seed, called.len(), circles)
+            })
+            .collect();
+        // Measured: every one of them is a circle again (20, 6, 4 and 11 samples, as in the
+        // doc's per-seed settled counts): both rules hold there and the smaller residual picks
+        // constant-rate-accel.
+        println!("{per_seed:?}");
+        assert_eq!(
+            per_seed,
+            [(1007, 20, 20), (3008, 6, 6), (4009, 4, 4), (5005, 11, 11)]
         );
     }
 
