@@ -1206,6 +1206,77 @@ mod tests {
     }
 
     #[test]
+    fn random_windows_whose_true_rate_turns_about_one_axis_are_refused_by_the_sub_window_test() {
+        // docs/MONITOR.md, "Random segments from drawn time origins": which rule refuses the
+        // random windows whose noise-free rate turns about at most one axis at `T_rot`
+        // (`TrueRateCheck`), on seeds 5000-5009 with drawn origins (the set with the most of
+        // them, 70, none flagged), classified as in the evaluation. Per window: the rotation
+        // axes above `T_rot` of the measured rate the classifier sees (noisy gyro, less the
+        // MSCKF's bias), and the class with the edge rule's rate test switched off (a noise
+        // multiple of 1e9; the thresholds and the sub-window test unchanged).
+        let mut scenario = MonitorScenario::builtin();
+        scenario.chain.ranges.random_time_origin_s = [0.0, 1000.0];
+        let window = scenario.monitor.window_s;
+        let per_seed: Vec<[usize; 4]> = (5000..5010u64)
+            .into_par_iter()
+            .map(|seed| {
+                let chain = ChainedTrajectory::for_seed(&scenario.chain, seed).unwrap();
+                let data = simulate_seed(&scenario, &chain, seed).unwrap();
+                let history = run_msckf(&data, &MsckfConfig::default()).unwrap();
+                let report = monitor_history(&data, &history, &scenario.monitor);
+                let check = TrueRateCheck {
+                    t_rot: report.thresholds.rotation,
+                    dt: 1.0 / data.sensor.imu.rate_hz,
+                };
+                let states: Vec<StateSample> = history
+                    .samples
+                    .iter()
+                    .map(|s| StateSample {
+                        t: s.t,
+                        state: s.imu,
+                    })
+                    .collect();
+                let no_rate_test = Thresholds {
+                    noise_multiple: 1e9,
+                    ..report.thresholds
+                };
+                let again = classify_stream(&data.imu, &states, window, &no_rate_test);
+                let segments = chain.segments();
+                // [one-axis windows, flagged, measured about one axis, flagged without the
+                // rate test]
+                let mut counts = [0; 4];
+                for (&(t, class), &(_, without)) in report.timeline.iter().zip(&again) {
+                    if !in_random_after_grace(&segments, t) || !check.one_axis(&chain, t, window) {
+                        continue;
+                    }
+                    counts[0] += 1;
+                    counts[1] += usize::from(is_degenerate(class.motion));
+                    let b_g = states.iter().find(|s| s.t == t).unwrap().state.b_g;
+                    let rates: Vec<Vec3> = data
+                        .imu
+                        .iter()
+                        .filter(|s| s.t > t - window && s.t <= t)
+                        .map(|s| s.w - b_g)
+                        .collect();
+                    counts[2] += usize::from(rotation_axes(&rates, check.t_rot) == Some(1));
+                    counts[3] += usize::from(is_degenerate(without.motion));
+                }
+                counts
+            })
+            .collect();
+        let total = per_seed
+            .iter()
+            .fold([0; 4], |acc, c| [0, 1, 2, 3].map(|k| acc[k] + c[k]));
+        // Measured: all 70 have one measured axis above `T_rot`, so the one-axis rotation is a
+        // candidate, and none is flagged even without the rate test. With one axis the
+        // candidates are the constant-rate classes and the one-axis rotation, so the edge rule's
+        // sub-window test refuses every one of them: in some 0.2 s sub-window the rate off the
+        // axis is above `T_rot` (edges.rs).
+        println!("{per_seed:?} {total:?}");
+        assert_eq!(total, [70, 0, 70, 0]);
+    }
+
+    #[test]
     fn parts_parse_with_an_error_naming_the_choices() {
         assert_eq!(
             "detection".parse::<MonitorPart>(),
