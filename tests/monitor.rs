@@ -131,28 +131,40 @@ fn experiment_monitor_starts_at_the_given_seed() {
     );
 }
 
-/// `--scenario FILE` replaces the built-in monitor scenario (here the fixed chain, short segments);
-/// a bad file is refused with its name and line.
-#[test]
-fn experiment_monitor_reads_a_scenario_file() {
-    let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("fixed.toml");
-    let scenario = "runs = 1\nfirst_seed = 7\n[chain]\nrandomize = false\nsegments = [\n    \
-        { motion = \"random\", duration = 4.0 },\n    \
-        { motion = \"one-axis-rotation\", duration = 5.0 },\n]\n";
+/// Writes `scenario` to `dir/name`, runs `experiment monitor --only PART --scenario` on it into
+/// `dir/out` and checks that it succeeds; returns the file and the output directory.
+fn run_monitor_scenario(
+    dir: &Path,
+    name: &str,
+    scenario: &str,
+    part: &str,
+) -> (std::path::PathBuf, std::path::PathBuf) {
+    let file = dir.join(name);
     std::fs::write(&file, scenario).unwrap();
-    let out = dir.path().join("out");
+    let out = dir.join("out");
     let run = vicalib(&[
         "experiment",
         "monitor",
         "--only",
-        "detection",
+        part,
         "--scenario",
         path(&file),
         "--out",
         path(&out),
     ]);
     assert_success(&run);
+    (file, out)
+}
+
+/// `--scenario FILE` replaces the built-in monitor scenario (here the fixed chain, short segments);
+/// a bad file is refused with its name and line.
+#[test]
+fn experiment_monitor_reads_a_scenario_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = "runs = 1\nfirst_seed = 7\n[chain]\nrandomize = false\nsegments = [\n    \
+        { motion = \"random\", duration = 4.0 },\n    \
+        { motion = \"one-axis-rotation\", duration = 5.0 },\n]\n";
+    let (file, out) = run_monitor_scenario(dir.path(), "fixed.toml", scenario, "detection");
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("monitor.json")).unwrap()).unwrap();
     let seeds = json.as_array().unwrap();
@@ -209,24 +221,11 @@ fn experiment_monitor_reads_a_scenario_file() {
 #[test]
 fn experiment_monitor_protection_records_the_flags_in_random_segments() {
     let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("short.toml");
     let scenario = "runs = 1\nfirst_seed = 3\n[chain]\nrandomize = false\nsegments = [\n    \
         { motion = \"random\", duration = 3.0 },\n    \
         { motion = \"one-axis-rotation\", duration = 3.0 },\n    \
         { motion = \"random\", duration = 3.0 },\n]\n";
-    std::fs::write(&file, scenario).unwrap();
-    let out = dir.path().join("out");
-    let run = vicalib(&[
-        "experiment",
-        "monitor",
-        "--only",
-        "protection",
-        "--scenario",
-        path(&file),
-        "--out",
-        path(&out),
-    ]);
-    assert_success(&run);
+    let (_, out) = run_monitor_scenario(dir.path(), "short.toml", scenario, "protection");
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("protection-random.json")).unwrap())
             .unwrap();

@@ -781,7 +781,7 @@ fn timeline_plot(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use vicalib_shared::monitor::{classify_stream, StateSample, Thresholds};
+    use vicalib_shared::monitor::{classify_stream, MotionReport, StateSample, Thresholds};
     use vicalib_shared::trajectory::{ChainRanges, ChainSegment};
 
     /// The fixed chain of `motions`, 4 s each.
@@ -1146,6 +1146,22 @@ mod tests {
         );
     }
 
+    /// One seed of the built-in scenario with random segments from drawn time origins
+    /// (0-1000 s), classified as in the evaluation: its chain, data, the MSCKF's states and the
+    /// classifier's report on them.
+    fn msckf_seed_with_drawn_origins(
+        seed: u64,
+    ) -> (ChainedTrajectory, Dataset, Vec<StateSample>, MotionReport) {
+        let mut scenario = MonitorScenario::builtin();
+        scenario.chain.ranges.random_time_origin_s = [0.0, 1000.0];
+        let chain = ChainedTrajectory::for_seed(&scenario.chain, seed).unwrap();
+        let data = simulate_seed(&scenario, &chain, seed).unwrap();
+        let history = run_msckf(&data, &MsckfConfig::default()).unwrap();
+        let report = monitor_history(&data, &history, &scenario.monitor);
+        let states = history.samples.iter().map(StateSample::from).collect();
+        (chain, data, states, report)
+    }
+
     #[test]
     fn the_circles_called_constant_rate_accel_with_drawn_origins_fit_both_rules() {
         // docs/MONITOR.md, "Random segments from drawn time origins": which rule makes the
@@ -1153,24 +1169,11 @@ mod tests {
         // evaluation (noisy IMU, the MSCKF's states). Classified again with `T_a` = 0, where the
         // constant-rate-accel rule cannot hold, a window whose circle rule and its edge rule
         // hold is a circle; one where either fails falls to one-axis-rotation or above.
-        let mut scenario = MonitorScenario::builtin();
-        scenario.chain.ranges.random_time_origin_s = [0.0, 1000.0];
-        let window = scenario.monitor.window_s;
+        let window = MonitorScenario::builtin().monitor.window_s;
         let per_seed: Vec<(u64, usize, usize)> = [1007, 3008, 4009, 5005]
             .par_iter()
             .map(|&seed| {
-                let chain = ChainedTrajectory::for_seed(&scenario.chain, seed).unwrap();
-                let data = simulate_seed(&scenario, &chain, seed).unwrap();
-                let history = run_msckf(&data, &MsckfConfig::default()).unwrap();
-                let report = monitor_history(&data, &history, &scenario.monitor);
-                let states: Vec<StateSample> = history
-                    .samples
-                    .iter()
-                    .map(|s| StateSample {
-                        t: s.t,
-                        state: s.imu,
-                    })
-                    .collect();
+                let (chain, data, states, report) = msckf_seed_with_drawn_origins(seed);
                 let without_accel = Thresholds {
                     acceleration: 0.0,
                     ..report.thresholds
@@ -1214,28 +1217,15 @@ mod tests {
         // axes above `T_rot` of the measured rate the classifier sees (noisy gyro, less the
         // MSCKF's bias), and the class with the edge rule's rate test switched off (a noise
         // multiple of 1e9; the thresholds and the sub-window test unchanged).
-        let mut scenario = MonitorScenario::builtin();
-        scenario.chain.ranges.random_time_origin_s = [0.0, 1000.0];
-        let window = scenario.monitor.window_s;
+        let window = MonitorScenario::builtin().monitor.window_s;
         let per_seed: Vec<[usize; 4]> = (5000..5010u64)
             .into_par_iter()
             .map(|seed| {
-                let chain = ChainedTrajectory::for_seed(&scenario.chain, seed).unwrap();
-                let data = simulate_seed(&scenario, &chain, seed).unwrap();
-                let history = run_msckf(&data, &MsckfConfig::default()).unwrap();
-                let report = monitor_history(&data, &history, &scenario.monitor);
+                let (chain, data, states, report) = msckf_seed_with_drawn_origins(seed);
                 let check = TrueRateCheck {
                     t_rot: report.thresholds.rotation,
                     dt: 1.0 / data.sensor.imu.rate_hz,
                 };
-                let states: Vec<StateSample> = history
-                    .samples
-                    .iter()
-                    .map(|s| StateSample {
-                        t: s.t,
-                        state: s.imu,
-                    })
-                    .collect();
                 let no_rate_test = Thresholds {
                     noise_multiple: 1e9,
                     ..report.thresholds

@@ -31,14 +31,7 @@ pub fn monitor_history(
     history: &RunHistory,
     config: &MotionMonitorConfig,
 ) -> MotionReport {
-    let states: Vec<StateSample> = history
-        .samples
-        .iter()
-        .map(|s| StateSample {
-            t: s.t,
-            state: s.imu,
-        })
-        .collect();
+    let states: Vec<StateSample> = history.samples.iter().map(StateSample::from).collect();
     let state_dt = match (states.first(), states.last()) {
         (Some(a), Some(b)) if states.len() > 1 => (b.t - a.t) / (states.len() - 1) as f64,
         _ => 1.0 / dataset.sensor.camera.rate_hz,

@@ -99,6 +99,16 @@ pub struct StateSample {
     pub state: ImuState,
 }
 
+impl From<&crate::estimate::EstimateSample> for StateSample {
+    /// An estimator's state after one update, at its IMU time.
+    fn from(s: &crate::estimate::EstimateSample) -> Self {
+        Self {
+            t: s.t,
+            state: s.imu,
+        }
+    }
+}
+
 impl From<&crate::dataset::GroundTruth> for StateSample {
     /// A true state as the classifier reads an estimate (tests, truth-fed classification).
     fn from(g: &crate::dataset::GroundTruth) -> Self {
