@@ -705,7 +705,8 @@ pub fn markdown(scores: &[SeedScores]) -> String {
     md
 }
 
-/// Where the false flags are: ` At seed S: t1, t2 s; ...` over the seeds with one, empty without.
+/// Where the false flags are: ` Flagged: seed S at t1, t2 s; ...` over the seeds with one, empty
+/// without.
 fn false_flag_places(scores: &[SeedScores]) -> String {
     let places: Vec<String> = scores
         .iter()

@@ -298,15 +298,15 @@ pub fn run_protection(
     let global_pose = data.sensor.global_pose.is_some();
     let times: Vec<f64> = history.samples.iter().map(|s| s.t).collect();
     let classifier = monitor.protect && monitor.hold.motion();
+    let spans = chain.segments();
     let random = random_flags(
         (seed, estimator, protection),
-        &chain.segments(),
+        &spans,
         classifier,
         &times,
         &flags,
     );
-    let segments = chain
-        .segments()
+    let segments = spans
         .into_iter()
         .zip(chain.plan())
         .enumerate()

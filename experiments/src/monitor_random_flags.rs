@@ -117,22 +117,23 @@ pub fn random_flags(
             &mut out.later
         };
         part.estimates += 1;
-        // A rewind comes with the hold it starts, so it adds nothing to count.
-        let at: Vec<&&InformationFlag> = inside
+        // A rewind comes with the hold it starts: it is listed, not counted.
+        let here: Vec<&InformationFlag> = inside
             .iter()
+            .copied()
             .filter(|f| (f.t - t).abs() <= SAME_TIME_S)
-            .filter(|f| !matches!(f.source, FlagSource::Rewound(_)))
             .collect();
-        if at.is_empty() {
-            continue;
-        }
         let mut blocks = [false; 3];
         let mut classified = false;
-        for f in &at {
+        for f in &here {
             match f.source {
                 FlagSource::Information => blocks[f.block.position()] = true,
-                _ => classified = true,
+                FlagSource::Motion(_) => classified = true,
+                FlagSource::Rewound(_) => {}
             }
+        }
+        if !classified && !blocks.contains(&true) {
+            continue;
         }
         for (count, flagged) in part.information.iter_mut().zip(blocks) {
             *count += usize::from(flagged);
@@ -141,11 +142,7 @@ pub fn random_flags(
         if let Some(n) = part.motion_held.as_mut() {
             *n += usize::from(classified);
         }
-        let mut reasons: Vec<String> = inside
-            .iter()
-            .filter(|f| (f.t - t).abs() <= SAME_TIME_S)
-            .map(|f| reason_with_block(f))
-            .collect();
+        let mut reasons: Vec<String> = here.iter().map(|f| reason_with_block(f)).collect();
         reasons.sort();
         reasons.dedup();
         out.flagged.push((t, reasons));
